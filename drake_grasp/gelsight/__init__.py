@@ -1,0 +1,1 @@
+"""GelSight fingertip simulation: pad geometry, surface textures, renderer and Drake adapter."""
