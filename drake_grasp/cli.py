@@ -6,6 +6,7 @@ Each module in COMMAND_MODULES exposes `register(subparsers)`, which adds its pa
 
 import argparse
 import importlib
+import importlib.util
 import sys
 
 COMMAND_MODULES = [
@@ -22,6 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
+        if importlib.util.find_spec(name) is None:  # TEMPORARY while subcommands are being written
+            continue
         importlib.import_module(name).register(subparsers)
     return parser
 

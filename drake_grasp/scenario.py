@@ -1,0 +1,176 @@
+"""The `Scenario`: everything that defines one simulated rig, loadable from YAML.
+
+Layering follows Drake's hardware_sim: defaults here -> a YAML file -> command-line overrides.
+`load_scenario` rejects unknown keys (yaml_load_typed does) and `Scenario.validate` rejects
+values that make no physical sense, each with a message naming the offending field.
+"""
+
+import dataclasses as dc
+from pathlib import Path
+
+from pydrake.common.schema import Rotation, Transform
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.geometry import Rgba
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.sensors import CameraConfig
+
+# hardware.md: WSG-50 grip force is settable 5-80 N (two-finger total, the force on the part).
+WSG_FORCE_RANGE_N = (5.0, 80.0)
+PRIMITIVE_SHAPES = ("box", "cylinder", "sphere")
+
+
+def _plant_config() -> MultibodyPlantConfig:
+    return MultibodyPlantConfig(
+        # 2 ms: Drake's hydroelastic grasp measurements in tactile-and-drake.md held at 1-2 ms
+        # and failed at 5 ms; 2 ms is the largest step that held.
+        time_step=0.002,
+        # Set explicitly (Drake's own hydroelastic grasp example uses lagged): SAP-based, so it
+        # also supports the arm's implicit PD actuators.
+        discrete_contact_approximation="lagged",
+        contact_model="hydroelastic_with_fallback",
+        contact_surface_representation="polygon",
+    )
+
+
+def _kinect_pose(translation) -> Transform:
+    # Looking back along -x, pitched 35 deg down (hardware.md, fitted from the paper's rig).
+    # Camera frame: +z the optical axis, +x image right, +y image down.
+    return Transform(base_frame="world", translation=translation,
+                     rotation=Rotation(value=Rotation.Rpy(deg=[-125.0, 0.0, 90.0])))
+
+
+def _kinect_color() -> CameraConfig:
+    # Kinect v2 colour: 84.1 x 53.8 deg at 1920 x 1080; rendered at 1/6 the resolution.
+    return CameraConfig(
+        name="kinect_color", width=320, height=180,
+        focal=CameraConfig.FovDegrees(x=84.1, y=53.8),
+        X_PB=_kinect_pose([1.28, -0.05, 0.45]),
+        renderer_name="kinect", rgb=True, depth=False, label=True,
+        clipping_near=0.05, clipping_far=10.0,
+        background=Rgba(0.45, 0.45, 0.48, 1.0),  # a grey lab wall behind the table
+    )
+
+
+def _kinect_depth() -> CameraConfig:
+    # Kinect v2 depth/IR: 70.6 x 60 deg at 512 x 424, range 0.5-4.5 m; rendered at 1/4 the
+    # resolution. The IR camera sits 0.052 m from the colour camera along the camera x axis
+    # (image right = world +y here).
+    return CameraConfig(
+        name="kinect_depth", width=128, height=106,
+        focal=CameraConfig.FovDegrees(x=70.6, y=60.0),
+        X_PB=_kinect_pose([1.28, -0.05 + 0.052, 0.45]),
+        renderer_name="kinect", rgb=False, depth=True, label=False,
+        clipping_near=0.05, clipping_far=10.0, z_near=0.5, z_far=4.5,
+    )
+
+
+@dc.dataclass
+class ObjectConfig:
+    """The object on the table: a catalog object (`catalog_id`), an SDF file, or a primitive."""
+
+    catalog_id: str = ""  # an id from `drake-grasp objects list`; wins over the fields below
+    file: str = ""  # an SDF file with one model and one link named "body" whose origin is its lowest point
+    shape: str = "box"  # primitive: box | cylinder | sphere
+    size: list[float] = dc.field(default_factory=lambda: [0.05, 0.05, 0.10])  # box x,y,z; cylinder r,L; sphere r (m)
+    mass_kg: float = 0.2
+    friction: float = 0.8  # static = dynamic Coulomb coefficient of the object's surface
+    x: float = 0.55  # resting position on the table (m, world); the paper's workspace is x 0.45-0.65
+    y: float = 0.0
+    yaw: float = 0.0  # rad about world z
+
+
+@dc.dataclass
+class ArmConfig:
+    """Sawyer joint PD gains (SAP implicit PD actuators) and the trajectory limits."""
+
+    # Stiff enough that a 1.5 kg payload at 0.6 m sags under 5 mm, soft enough to stay within
+    # the published effort limits (80, 80, 40, 40, 9, 9, 9 N m) during motions.
+    kp: list[float] = dc.field(default_factory=lambda: [1500.0, 1500.0, 800.0, 800.0, 200.0, 200.0, 200.0])
+    kd: list[float] = dc.field(default_factory=lambda: [60.0, 60.0, 30.0, 30.0, 6.0, 6.0, 4.0])
+    # Fraction of the published velocity and acceleration limits that trajectories may use.
+    speed_fraction: float = 0.9
+
+
+@dc.dataclass
+class WsgConfig:
+    """Gains of Drake's SchunkWsgPositionController, in N/m and N s/m on the finger gap."""
+
+    # The command gain is raised from Drake's 200 N/m so that a closing command saturates at the
+    # force limit within about 20 mm of squeeze (35 N / 2000 N/m), as the real gripper's
+    # force-controlled grasp does.
+    kp_command: float = 2000.0
+    kd_command: float = 20.0
+    kp_constraint: float = 2000.0
+    kd_constraint: float = 5.0
+    default_force_n: float = 40.0
+
+
+@dc.dataclass
+class Scenario:
+    plant_config: MultibodyPlantConfig = dc.field(default_factory=_plant_config)
+    directives: str = "package://drake_grasp/scene.dmd.yaml"
+    kinect_color: CameraConfig = dc.field(default_factory=_kinect_color)
+    kinect_depth: CameraConfig = dc.field(default_factory=_kinect_depth)
+    # RenderEngineVtk backend: "" (Drake's default) or "EGL" (headless GPU/CPU via libEGL).
+    render_backend: str = ""
+    object: ObjectConfig = dc.field(default_factory=ObjectConfig)
+    arm: ArmConfig = dc.field(default_factory=ArmConfig)
+    wsg: WsgConfig = dc.field(default_factory=WsgConfig)
+    # Ideal gravity compensation of the arm and gripper, as Sawyer's own controller does for its
+    # configured end-effector payload; the object keeps its weight.
+    compensate_arm_gravity: bool = True
+    seed: int = 0
+
+    def validate(self) -> "Scenario":
+        """Raises ValueError naming the first field with an impossible value."""
+        obj = self.object
+        if self.plant_config.time_step <= 0:
+            raise ValueError(f"plant_config.time_step must be positive, got {self.plant_config.time_step}")
+        if not obj.catalog_id and not obj.file:
+            if obj.shape not in PRIMITIVE_SHAPES:
+                raise ValueError(f"object.shape must be one of {PRIMITIVE_SHAPES}, got {obj.shape!r}")
+            expected = {"box": 3, "cylinder": 2, "sphere": 1}[obj.shape]
+            if len(obj.size) != expected:
+                raise ValueError(f"object.size for a {obj.shape} needs {expected} values, got {obj.size}")
+            if min(obj.size) <= 0:
+                raise ValueError(f"object.size must be positive, got {obj.size}")
+            if obj.mass_kg <= 0:
+                raise ValueError(f"object.mass_kg must be positive, got {obj.mass_kg}")
+            if obj.friction <= 0:
+                raise ValueError(f"object.friction must be positive, got {obj.friction}")
+        if obj.file and not Path(obj.file).is_file():
+            raise FileNotFoundError(f"object.file: model file not found: {obj.file}")
+        check_force("wsg.default_force_n", self.wsg.default_force_n)
+        for name, gains in (("arm.kp", self.arm.kp), ("arm.kd", self.arm.kd)):
+            if len(gains) != 7 or min(gains) < 0:
+                raise ValueError(f"{name} needs 7 non-negative gains, got {gains}")
+        if not 0 < self.arm.speed_fraction <= 1:
+            raise ValueError(f"arm.speed_fraction must be in (0, 1], got {self.arm.speed_fraction}")
+        return self
+
+
+def check_force(name: str, force_n: float) -> float:
+    low, high = WSG_FORCE_RANGE_N
+    if not low <= force_n <= high:
+        raise ValueError(f"{name} = {force_n} N is outside the WSG-50's settable {low}-{high} N")
+    return force_n
+
+
+def load_scenario(filename: str | None = None, *, data: str | None = None) -> Scenario:
+    """Defaults, overlaid by a YAML file and/or a YAML string; validated."""
+    scenario = Scenario()
+    if filename is not None:
+        if not Path(filename).is_file():
+            raise FileNotFoundError(f"scenario file not found: {filename}")
+        scenario = _load(lambda: yaml_load_typed(filename=filename, defaults=scenario), filename)
+    if data is not None:
+        scenario = _load(lambda: yaml_load_typed(data=data, defaults=scenario), "scenario data")
+    return scenario.validate()
+
+
+def _load(read, where: str) -> Scenario:
+    try:
+        return read()
+    except RuntimeError as error:
+        # yaml_load_typed names the unknown key ("... has no member named 'frobnicate'").
+        raise ValueError(f"{where}: {error}") from None

@@ -1,0 +1,235 @@
+"""The simulated rig as one Drake diagram: Sawyer + WSG-50 with gel pads, table, object, Kinect.
+
+.. pydrake_system::
+
+    name: station
+    input_ports:
+    - sawyer.position        (7) desired joint positions, rad
+    - wsg.position           (1) desired gap between the gel faces, m
+    - wsg.force_limit        (1) grip force limit, N (the force on the part, 5-80 N)
+    output_ports:
+    - sawyer.state_estimated (14) joint positions and velocities
+    - wsg.state_measured     (2) gap between the gel faces and its rate, m and m/s
+    - wsg.force_measured     (1) grip force the WSG controller applies, N
+    - camera.rgb_image       Kinect colour (ImageRgba8U)
+    - camera.depth_image     Kinect depth, metres (ImageDepth32F)
+    - camera.label_image     per-pixel body labels of the colour view (ImageLabel16I)
+    - contact_results        ContactResults
+    - body_poses             list of RigidTransform, by BodyIndex
+    - query_object           the SceneGraph query object
+    - plant_state            the whole plant's state
+
+Cameras render only when their ports are evaluated (the study takes snapshots), never per step.
+"""
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import CollisionFilterDeclaration, MakeRenderEngineVtk, RenderEngineVtkParams
+from pydrake.manipulation import MakeMultibodyStateToWsgStateSystem, SchunkWsgPositionController
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.parsing import (LoadModelDirectives, Parser, ProcessModelDirectives)
+from pydrake.multibody.plant import AddMultibodyPlant
+from pydrake.multibody.tree import PdControllerGains
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import StateInterpolatorWithDiscreteDerivative
+from pydrake.systems.sensors import RgbdSensor
+from pydrake.visualization import AddDefaultVisualization
+
+from drake_grasp import paths
+from drake_grasp.motion import REST_POSITIONS, WSG_OPEN_GAP_M
+from drake_grasp.primitives import primitive_sdf
+from drake_grasp.scenario import Scenario
+
+TABLE_TOP_Z = 0.0
+# Objects start this far above the table so they never begin in penetration; they settle in
+# a few tens of milliseconds.
+DROP_CLEARANCE_M = 0.001
+
+
+@dc.dataclass
+class Station:
+    diagram: object
+    plant: object
+    scene_graph: object
+    scenario: Scenario
+    sawyer: object  # ModelInstanceIndex
+    wsg: object
+    object_instance: object
+    object_body: object
+    arm_command: object  # the StateInterpolator, whose initial position must match the arm's
+    object_texture: object = None  # SurfaceTexture of a catalog object, if any
+
+    def plant_context(self, root_context):
+        return self.plant.GetMyContextFromRoot(root_context)
+
+    def initialize(self, root_context, q_arm=None):
+        """Makes the arm command hold the arm's current (or given) joint positions.
+
+        `root_context` is the root of whatever diagram contains the station."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        if q_arm is not None:
+            self.plant.SetPositions(plant_context, self.sawyer, q_arm)
+        q = self.plant.GetPositions(plant_context, self.sawyer)
+        self.arm_command.set_initial_position(
+            self.arm_command.GetMyMutableContextFromRoot(root_context), q)
+
+    def object_pose(self, root_context) -> RigidTransform:
+        return self.plant.EvalBodyPoseInWorld(self.plant_context(root_context), self.object_body)
+
+
+def _add_object(plant, parser, scenario: Scenario):
+    cfg = scenario.object
+    texture = None
+    if cfg.catalog_id:
+        from drake_grasp.objects import load_object_model  # the catalog is optional for primitives
+
+        model = load_object_model(cfg.catalog_id)
+        (instance,) = parser.AddModels(str(model.sdf_path))
+        body = plant.GetBodyByName(model.body_name, instance)
+        texture = model.texture
+    elif cfg.file:
+        (instance,) = parser.AddModels(cfg.file)
+        body = plant.GetBodyByName("body", instance)
+    else:
+        sdf = primitive_sdf(cfg.shape, cfg.size, cfg.mass_kg, cfg.friction)
+        (instance,) = parser.AddModelsFromString(sdf, "sdf")
+        body = plant.GetBodyByName("body", instance)
+    X_WO = RigidTransform(RollPitchYaw(0, 0, cfg.yaw), [cfg.x, cfg.y, TABLE_TOP_Z + DROP_CLEARANCE_M])
+    plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
+    return instance, body, texture
+
+
+def _load_directives(parser, scenario: Scenario):
+    filename = parser.package_map().ResolveUrl(scenario.directives) \
+        if scenario.directives.startswith("package://") else scenario.directives
+    if not Path(filename).is_file():
+        raise FileNotFoundError(f"directives: model directives file not found: {scenario.directives}")
+    ProcessModelDirectives(LoadModelDirectives(filename), parser.plant(), parser)
+
+
+def _add_cameras(builder, scene_graph, scenario: Scenario):
+    # One renderer for both Kinect cameras; its clear colour is the colour camera's background.
+    background = scenario.kinect_color.background
+    scene_graph.AddRenderer("kinect", MakeRenderEngineVtk(RenderEngineVtkParams(
+        backend=scenario.render_backend,
+        default_clear_color=[background.r(), background.g(), background.b()])))
+    sensors = {}
+    for config in (scenario.kinect_color, scenario.kinect_depth):
+        color_camera, depth_camera = config.MakeCameras()
+        sensor = builder.AddNamedSystem(config.name, RgbdSensor(
+            parent_id=scene_graph.world_frame_id(), X_PB=config.X_PB.GetDeterministicValue(),
+            color_camera=color_camera, depth_camera=depth_camera))
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        sensors[config.name] = sensor
+    return sensors
+
+
+def _filter_arm_self_collisions(plant, scene_graph, sawyer, wsg):
+    """The arm's primitive links overlap each other (the head sphere alone is 0.18 m) and the
+    study's motions never fold the arm into itself, so arm-arm contact is switched off. The
+    arm and gripper still collide with the table and the object, and the two fingers (gels)
+    still collide with each other."""
+    arm = [plant.get_body(index) for index in plant.GetBodyIndices(sawyer)]
+    arm.append(plant.GetBodyByName("body", wsg))
+    fingers = [plant.GetBodyByName(f"{side}_finger", wsg) for side in ("left", "right")]
+    arm_set = plant.CollectRegisteredGeometries(arm)
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(arm_set).ExcludeBetween(
+            arm_set, plant.CollectRegisteredGeometries(fingers)))
+
+
+def build_station(scenario: Scenario | None = None, *, meshcat=None) -> Station:
+    """The rig as one diagram; with `meshcat`, also drawn there (illustration and contacts)."""
+    scenario = (scenario or Scenario()).validate()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(paths.PACKAGE_XML))
+    _load_directives(parser, scenario)
+    sawyer = plant.GetModelInstanceByName("sawyer")
+    wsg = plant.GetModelInstanceByName("wsg")
+    object_instance, object_body, texture = _add_object(plant, parser, scenario)
+
+    # Joint-level PD inside the plant (implicit in SAP, so stiff gains stay stable at 2 ms).
+    # By name: GetJointActuatorIndices() is empty before Finalize().
+    for index in range(7):
+        plant.GetJointActuatorByName(f"right_j{index}", sawyer).set_controller_gains(
+            PdControllerGains(p=scenario.arm.kp[index], d=scenario.arm.kd[index]))
+    if scenario.compensate_arm_gravity:
+        plant.set_gravity_enabled(sawyer, False)
+        plant.set_gravity_enabled(wsg, False)
+    plant.Finalize()
+    _filter_arm_self_collisions(plant, scene_graph, sawyer, wsg)
+    plant.SetDefaultPositions(sawyer, REST_POSITIONS)
+    plant.SetDefaultPositions(wsg, [-0.5 * WSG_OPEN_GAP_M, 0.5 * WSG_OPEN_GAP_M])
+
+    # The arm: position command -> desired state (q, qdot) for the plant's implicit PD.
+    arm_command = builder.AddNamedSystem("sawyer.command", StateInterpolatorWithDiscreteDerivative(
+        7, scenario.plant_config.time_step, suppress_initial_transient=True))
+    builder.Connect(arm_command.get_output_port(), plant.get_desired_state_input_port(sawyer))
+    builder.ExportInput(arm_command.get_input_port(), "sawyer.position")
+    builder.ExportOutput(plant.get_state_output_port(sawyer), "sawyer.state_estimated")
+
+    # The gripper: Drake's WSG position controller with a force limit.
+    wsg_cfg = scenario.wsg
+    wsg_controller = builder.AddNamedSystem("wsg.controller", SchunkWsgPositionController(
+        kp_command=wsg_cfg.kp_command, kd_command=wsg_cfg.kd_command, kp_constraint=wsg_cfg.kp_constraint,
+        kd_constraint=wsg_cfg.kd_constraint, default_force_limit=wsg_cfg.default_force_n))
+    builder.Connect(plant.get_state_output_port(wsg), wsg_controller.get_state_input_port())
+    builder.Connect(wsg_controller.get_generalized_force_output_port(), plant.get_actuation_input_port(wsg))
+    builder.ExportInput(wsg_controller.get_desired_position_input_port(), "wsg.position")
+    builder.ExportInput(wsg_controller.get_force_limit_input_port(), "wsg.force_limit")
+    wsg_state = builder.AddNamedSystem("wsg.measure", MakeMultibodyStateToWsgStateSystem())
+    builder.Connect(plant.get_state_output_port(wsg), wsg_state.get_input_port())
+    builder.ExportOutput(wsg_state.get_output_port(), "wsg.state_measured")
+    builder.ExportOutput(wsg_controller.get_grip_force_output_port(), "wsg.force_measured")
+
+    sensors = _add_cameras(builder, scene_graph, scenario)
+    builder.ExportOutput(sensors["kinect_color"].color_image_output_port(), "camera.rgb_image")
+    builder.ExportOutput(sensors["kinect_color"].label_image_output_port(), "camera.label_image")
+    builder.ExportOutput(sensors["kinect_depth"].depth_image_32F_output_port(), "camera.depth_image")
+
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    if meshcat is not None:
+        AddDefaultVisualization(builder, meshcat)
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return Station(diagram=diagram, plant=plant, scene_graph=scene_graph, scenario=scenario,
+                   sawyer=sawyer, wsg=wsg, object_instance=object_instance, object_body=object_body,
+                   arm_command=arm_command, object_texture=texture)
+
+
+def arm_bodies(plant, station: Station):
+    """Body indices of the moving arm and gripper (everything the camera must not see at rest)."""
+    indices = []
+    for instance in (station.sawyer, station.wsg):
+        for index in plant.GetBodyIndices(instance):
+            name = plant.get_body(index).name()
+            if name not in ("pedestal", "right_arm_base_link", "right_l0", "head"):
+                indices.append(int(index))
+    return indices
+
+
+def gel_geometry_ids(station: Station) -> dict:
+    """{"left": GeometryId, "right": GeometryId} of the two compliant gel pads."""
+    inspector = station.scene_graph.model_inspector()
+    ids = {}
+    for side in ("left", "right"):
+        body = station.plant.GetBodyByName(f"{side}_finger", station.wsg)
+        for geometry_id in station.plant.GetCollisionGeometriesForBody(body):
+            if inspector.GetName(geometry_id).endswith(f"{side}_gel"):
+                ids[side] = geometry_id
+    return ids
+
+
+def np_image(image) -> np.ndarray:
+    """A Drake image as a numpy array (copy): rgb (H, W, 3) uint8, depth (H, W) float, label (H, W)."""
+    data = np.array(image.data, copy=True)
+    if data.shape[-1] == 4:
+        return data[..., :3]
+    return data[..., 0]
