@@ -13,6 +13,7 @@ COMMAND_MODULES = [
     "drake_grasp.commands.grasp",
     "drake_grasp.commands.render",
     "drake_grasp.commands.objects",
+    "drake_grasp.commands.collect",
 ]
 
 
@@ -33,7 +34,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, RuntimeError) as error:
+    except (ValueError, FileNotFoundError, RuntimeError) as error:  # DatasetError is a RuntimeError
         # User-facing problems (bad input, missing files) get one clear line, not a traceback.
         print(f"drake-grasp {args.command}: error: {error}", file=sys.stderr)
         return 2

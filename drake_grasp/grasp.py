@@ -35,6 +35,9 @@ class GraspTarget:
     lift_m: float = 0.10
     hold_s: float = 2.0
     open_gap_m: float = 0.10
+    # The pre-grasp pose is APPROACH_HEIGHT_M above the grasp, and at least high enough that
+    # the fingertips clear this height (m above the table; e.g. the object's top).
+    clear_height_m: float = 0.0
 
     def __post_init__(self):
         check_force("force", self.force_n)
@@ -61,7 +64,8 @@ class GraspResult:
 def plan_grasp(target: GraspTarget, kinematics=None) -> GraspPlan:
     """IK for the pre-grasp, grasp and lift poses (each seeded by the one before)."""
     kinematics = kinematics or default_kinematics()
-    above = [target.x, target.y, target.z + APPROACH_HEIGHT_M]
+    z_above = max(target.z + APPROACH_HEIGHT_M, target.clear_height_m + FINGERTIP_BELOW_CENTER_M + 0.02)
+    above = [target.x, target.y, z_above]
     q_pregrasp = kinematics.solve(above, target.yaw)
     q_grasp = kinematics.solve([target.x, target.y, target.z], target.yaw, q_seed=q_pregrasp)
     q_lift = kinematics.solve([target.x, target.y, target.z + target.lift_m], target.yaw, q_seed=q_grasp)

@@ -12,7 +12,8 @@ import numpy as np
 # constraint, so the hint sets the cost of a grasp: measured on a 35 mm sphere held at 30 N,
 # a 4 mm hint gives 130 polygons per gel and a real-time rate of 0.8 while holding; 8 mm gives
 # 57 polygons and 1.6. At 8 mm a sphere's imprint (radius about 8 mm at 1 mm indentation) still
-# spans several polygons, and the GelSight renderer's elastic smoothing hides the facets.
+# spans several polygons; the facets do show in the GelSight image (its elastic smoothing is
+# 0.12 mm), the price of simulating thousands of grasps.
 # Boxes are represented exactly and ignore the hint.
 RESOLUTION_HINT_M = 0.008
 # Plastic-like losses; Drake's examples use a few s/m.

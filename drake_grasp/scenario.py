@@ -77,6 +77,21 @@ class ObjectConfig:
     x: float = 0.55  # resting position on the table (m, world); the paper's workspace is x 0.45-0.65
     y: float = 0.0
     yaw: float = 0.0  # rad about world z
+    # Micro-texture of a primitive's surface for the GelSight renderer (catalog objects take
+    # their material's): none | ridges | bumps | grain, period and peak-to-peak height in metres.
+    texture: str = "none"
+    texture_period_m: float = 1e-3
+    texture_amplitude_m: float = 0.0
+
+
+@dc.dataclass
+class GelSightConfig:
+    """The two fingertip sensors (drake_grasp/gelsight)."""
+
+    enabled: bool = True
+    seed: int = 0  # picks the gel instances (tint, LED balance, blemishes, noise)
+    height_px: int = 240  # image rows; the real sensor has 960
+    width_px: int = 320  # image columns; the real sensor has 1280
 
 
 @dc.dataclass
@@ -106,6 +121,19 @@ class WsgConfig:
 
 
 @dc.dataclass
+class ProcedureConfig:
+    """The grasp procedure's timing (the paper's Section 5)."""
+
+    lift_m: float = 0.10  # how far the gripper lifts
+    hold_s: float = 2.0  # how long it waits in the air before Tc (the paper: two seconds)
+    # Simulate the arm's free-space move from rest to above the object (about 2 s of the 6 s a
+    # trial simulates), or start each approach at the pre-grasp pose once Ta is taken. Nothing
+    # touches anything during that move, so skipping it changes no contact; data collection
+    # skips it by default for speed.
+    simulate_transit: bool = False
+
+
+@dc.dataclass
 class Scenario:
     plant_config: MultibodyPlantConfig = dc.field(default_factory=_plant_config)
     directives: str = "package://drake_grasp/scene.dmd.yaml"
@@ -116,6 +144,8 @@ class Scenario:
     object: ObjectConfig = dc.field(default_factory=ObjectConfig)
     arm: ArmConfig = dc.field(default_factory=ArmConfig)
     wsg: WsgConfig = dc.field(default_factory=WsgConfig)
+    gelsight: GelSightConfig = dc.field(default_factory=GelSightConfig)
+    procedure: ProcedureConfig = dc.field(default_factory=ProcedureConfig)
     # Ideal gravity compensation of the arm and gripper, as Sawyer's own controller does for its
     # configured end-effector payload; the object keeps its weight.
     compensate_arm_gravity: bool = True
@@ -144,6 +174,12 @@ class Scenario:
         for name, gains in (("arm.kp", self.arm.kp), ("arm.kd", self.arm.kd)):
             if len(gains) != 7 or min(gains) < 0:
                 raise ValueError(f"{name} needs 7 non-negative gains, got {gains}")
+        if self.procedure.lift_m <= 0 or self.procedure.hold_s < 0:
+            raise ValueError(f"procedure.lift_m must be positive and procedure.hold_s non-negative, "
+                             f"got {self.procedure.lift_m} m and {self.procedure.hold_s} s")
+        if min(self.gelsight.height_px, self.gelsight.width_px) < 8:
+            raise ValueError(f"gelsight image must be at least 8 x 8 px, got "
+                             f"{self.gelsight.height_px} x {self.gelsight.width_px}")
         if not 0 < self.arm.speed_fraction <= 1:
             raise ValueError(f"arm.speed_fraction must be in (0, 1], got {self.arm.speed_fraction}")
         return self

@@ -18,8 +18,12 @@
     - body_poses             list of RigidTransform, by BodyIndex
     - query_object           the SceneGraph query object
     - plant_state            the whole plant's state
+    - gelsight_left.rgb_image, gelsight_right.rgb_image        numpy (H, W, 3) uint8
+    - gelsight_left.pressure_map, gelsight_right.pressure_map  numpy (H, W) float32, Pa
+    - gelsight_{left,right}.contact_area (1, m^2), gelsight_{left,right}.normal_force (1, N)
 
-Cameras render only when their ports are evaluated (the study takes snapshots), never per step.
+Cameras and GelSight sensors render only when their ports are evaluated (the study takes
+snapshots), never per step.
 """
 
 import dataclasses as dc
@@ -38,6 +42,10 @@ from pydrake.systems.sensors import RgbdSensor
 from pydrake.visualization import AddDefaultVisualization
 
 from drake_grasp import paths
+from drake_grasp.gelsight.adapter import GelSightSensor
+from drake_grasp.gelsight.optics import OpticsConfig
+from drake_grasp.gelsight.pad import PadSpec
+from drake_grasp.gelsight.texture import SurfaceTexture
 from drake_grasp.motion import REST_POSITIONS, WSG_OPEN_GAP_M
 from drake_grasp.primitives import primitive_sdf
 from drake_grasp.scenario import Scenario
@@ -75,6 +83,12 @@ class Station:
         self.arm_command.set_initial_position(
             self.arm_command.GetMyMutableContextFromRoot(root_context), q)
 
+    def place_arm(self, root_context, q_arm):
+        """Puts the arm at q_arm, at rest, and makes the position command hold it there."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        self.plant.SetVelocities(plant_context, self.sawyer, np.zeros(7))
+        self.initialize(root_context, q_arm)
+
     def object_pose(self, root_context) -> RigidTransform:
         return self.plant.EvalBodyPoseInWorld(self.plant_context(root_context), self.object_body)
 
@@ -90,12 +104,14 @@ def _add_object(plant, parser, scenario: Scenario):
         body = plant.GetBodyByName(model.body_name, instance)
         texture = model.texture
     elif cfg.file:
+        texture = None
         (instance,) = parser.AddModels(cfg.file)
         body = plant.GetBodyByName("body", instance)
     else:
         sdf = primitive_sdf(cfg.shape, cfg.size, cfg.mass_kg, cfg.friction)
         (instance,) = parser.AddModelsFromString(sdf, "sdf")
         body = plant.GetBodyByName("body", instance)
+        texture = SurfaceTexture(cfg.texture, cfg.texture_period_m, cfg.texture_amplitude_m, seed=scenario.seed)
     X_WO = RigidTransform(RollPitchYaw(0, 0, cfg.yaw), [cfg.x, cfg.y, TABLE_TOP_Z + DROP_CLEARANCE_M])
     plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
     return instance, body, texture
@@ -124,6 +140,25 @@ def _add_cameras(builder, scene_graph, scenario: Scenario):
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
         sensors[config.name] = sensor
     return sensors
+
+
+def _add_gelsight(builder, plant, scene_graph, scenario, wsg, object_body, texture):
+    """One GelSight system per fingertip, fed by the plant's contact results and body poses."""
+    optics = dc.replace(OpticsConfig(), height_px=scenario.gelsight.height_px, width_px=scenario.gelsight.width_px)
+    textures = {}
+    if texture is not None and texture.kind != "none":
+        textures = {geometry: texture for geometry in plant.GetCollisionGeometriesForBody(object_body)}
+    inspector = scene_graph.model_inspector()
+    for side in ("left", "right"):
+        finger = plant.GetBodyByName(f"{side}_finger", wsg)
+        (gel,) = [g for g in plant.GetCollisionGeometriesForBody(finger) if inspector.GetName(g).endswith(f"{side}_gel")]
+        sensor = builder.AddNamedSystem(f"gelsight_{side}", GelSightSensor(
+            plant=plant, gel_geometry_id=gel, face_frame=plant.GetFrameByName(f"{side}_gel_face", wsg),
+            pad_spec=PadSpec(), optics=optics, textures=textures, seed=scenario.gelsight.seed, side=side))
+        builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
+        builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+        for port in ("rgb_image", "pressure_map", "contact_area", "normal_force"):
+            builder.ExportOutput(sensor.GetOutputPort(port), f"gelsight_{side}.{port}")
 
 
 def _filter_arm_self_collisions(plant, scene_graph, sawyer, wsg):
@@ -186,6 +221,8 @@ def build_station(scenario: Scenario | None = None, *, meshcat=None) -> Station:
     builder.ExportOutput(wsg_state.get_output_port(), "wsg.state_measured")
     builder.ExportOutput(wsg_controller.get_grip_force_output_port(), "wsg.force_measured")
 
+    if scenario.gelsight.enabled:
+        _add_gelsight(builder, plant, scene_graph, scenario, wsg, object_body, texture)
     sensors = _add_cameras(builder, scene_graph, scenario)
     builder.ExportOutput(sensors["kinect_color"].color_image_output_port(), "camera.rgb_image")
     builder.ExportOutput(sensors["kinect_color"].label_image_output_port(), "camera.label_image")

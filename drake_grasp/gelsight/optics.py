@@ -1,0 +1,73 @@
+"""Optics of the simulated GelSight fingertip: the camera, the LEDs and the sensor's own look.
+
+Every field carries its unit. Lengths on the sensing face are in the face frame S of `pad.py`
+(x_S along the 24 mm side = image columns, y_S along the 18 mm side = image rows); the LEDs sit
+behind the gel skin, on the camera's side. Intensities are 8-bit digital numbers (DN, 0-255).
+
+The defaults follow the GelSight fingertip of Dong, Yuan and Adelson (2017) as far as published
+(three coloured LEDs 120 degrees apart at about 14 degrees elevation, 1280 x 960 camera over
+24 x 18 mm) and are otherwise chosen so the image looks like published GelSight frames: a
+greyish background that shades red / green / blue towards each LED, darker corners, and
+imprints whose slopes light up in the colour of the LED they face.
+"""
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class OpticsConfig:
+    # --- camera ---
+    height_px: int = 240  # image rows (pixels), along y_S; the real sensor has 960
+    width_px: int = 320  # image columns (pixels), along x_S; the real sensor has 1280
+
+    # --- gel mechanics as seen by the camera ---
+    # Gaussian std (metres) of the smoothing that mimics the elastomer spreading a load: the
+    # painted skin cannot follow an edge sharper than a fraction of the gel thickness. Real
+    # GelSight resolves relief of tens of micrometres, so this stays well below 3 mm.
+    elastic_sigma_m: float = 1.2e-4
+
+    # --- LEDs (photometric model) ---
+    led_azimuths_deg: tuple = (90.0, 210.0, 330.0)  # LED directions seen from the face centre (degrees, from +x_S towards +y_S)
+    led_elevation_deg: float = 14.0  # LED elevation above the skin plane, seen from the face centre (degrees)
+    led_distance_m: float = 0.03  # horizontal distance of each LED from the face centre (metres)
+    led_diffuser_radius_m: float = 0.025  # softens the 1/r^2 near-field fall-off: 1/(r^2 + r0^2) (metres)
+    # Colour each LED puts into the camera's (R, G, B) channels (dimensionless, rows = LEDs):
+    # mostly its own colour, with the crosstalk of real LED spectra and Bayer filters.
+    led_colours: tuple = ((1.0, 0.12, 0.05), (0.08, 1.0, 0.12), (0.05, 0.15, 1.0))
+    # DN that one LED adds to its own channel on the flat skin at the face centre (DN); the
+    # slopes of an imprint then brighten or darken that by the change in n . L.
+    led_level_dn: float = 80.0
+    ambient_dn: tuple = (55.0, 58.0, 62.0)  # light scattered inside the sensor, per channel (DN)
+
+    # --- the sensor's own background ---
+    vignetting: float = 0.28  # fractional darkening at the image corners (dimensionless, radial r^2 law)
+    border_width_m: float = 6e-4  # width of the darker band where the gel meets its frame (metres)
+    border_darkening: float = 0.45  # fractional darkening at the very edge of that band (dimensionless)
+    hotspot_dn: float = 40.0  # extra brightness of each LED's hot spot at the image border (DN)
+    hotspot_sigma_m: float = 2.5e-3  # Gaussian std of a hot spot (metres)
+
+    # --- sensor-to-sensor variation (what a gel instance draws from its seed) ---
+    led_gain_jitter: float = 0.12  # std of each LED's gain about 1 (dimensionless)
+    led_azimuth_jitter_deg: float = 4.0  # std of each LED's azimuth about its nominal (degrees)
+    tint_jitter: float = 0.05  # std of the skin's per-channel albedo about 1 (dimensionless)
+    blemish_count_mean: float = 6.0  # mean number of dust specks / bubbles / paint scratches per gel (count)
+    blemish_radius_range_m: tuple = (5e-5, 4e-4)  # radii of blemishes (metres, min and max)
+    blemish_strength_max: float = 0.35  # largest fractional darkening (or brightening) of a blemish (dimensionless)
+
+    # --- noise ---
+    noise_sigma_dn: float = 2.0  # mean per-pixel Gaussian read noise (DN); each gel draws its own about this
+    noise_sigma_jitter: float = 0.25  # relative std of a gel's noise level about noise_sigma_dn (dimensionless)
+
+    def __post_init__(self):
+        if self.height_px < 8 or self.width_px < 8:
+            raise ValueError(f"image must be at least 8 x 8 pixels, got {self.height_px} x {self.width_px}")
+        if len(self.led_azimuths_deg) != len(self.led_colours):
+            raise ValueError("need one colour per LED")
+        if self.elastic_sigma_m < 0:
+            raise ValueError(f"elastic_sigma_m must be non-negative, got {self.elastic_sigma_m}")
+
+    def with_resolution(self, height_px: int, width_px: int) -> "OpticsConfig":
+        """The same optics imaged at another resolution."""
+        from dataclasses import replace
+
+        return replace(self, height_px=int(height_px), width_px=int(width_px))

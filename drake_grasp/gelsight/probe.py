@@ -1,0 +1,252 @@
+"""A minimal Drake scene for probing one gel: a welded compliant gel box and a rigid probe.
+
+Used by `drake-grasp render` and the GelSight tests. The gel is built from `pad.py` constants
+exactly as the gripper model declares its pads (a compliant-hydroelastic box of size
+(FACE_LENGTH_M, FACE_WIDTH_M, GEL_THICKNESS_M) with a sensing-face frame S at the centre of its
+outer face, +z_S out of the gel), so what the probe sees is what a fingertip sees.
+
+The plant is continuous (time_step = 0): its contact results are then a pure function of the
+poses, F = integral of p n dA with no solver in the way, which is what the force checks compare
+the rasterised pressure against. The probe is a free body posed by hand; nothing is simulated.
+Probe poses are given as a depth delta (metres) of the probe's lowest point below the face, or
+found by bisection on depth for a target normal force (newtons).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
+    AddRigidHydroelasticProperties,
+    Box,
+    Cylinder,
+    HydroelasticContactRepresentation,
+    ProximityProperties,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ContactModel, CoulombFriction, MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia, UnitInertia
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_grasp.gelsight import pad
+from drake_grasp.gelsight.adapter import GelSightSensor
+from drake_grasp.gelsight.optics import OpticsConfig
+from drake_grasp.gelsight.texture import SurfaceTexture
+
+PROBE_KINDS = ("sphere", "cylinder", "box-edge", "textured-plate", "object")
+# Box-edge and plate probes are shorter than the 24 mm face so their imprint ends inside it
+# (the elongation test needs both ends of the imprint in view).
+BOX_EDGE_LENGTH_M = 0.016
+PLATE_SIZE_M = (0.016, 0.012)
+PLATE_THICKNESS_M = 0.004
+
+
+@dataclass(frozen=True)
+class ProbeSpec:
+    """What presses into the gel.
+
+    kind: "sphere" (radius), "cylinder" (a flat round punch of that radius, axis along z_S),
+      "box-edge" (a square bar of half-width `radius` turned 45 degrees about x_S so one edge,
+      along x_S, enters the gel first) or "textured-plate" (a flat plate carrying `texture`).
+    radius_m: sphere / cylinder radius or box half-width, metres.
+    resolution_hint_m: the rigid probe's surface mesh edge length, metres; it sets how finely
+      the contact surface is tessellated (the gel is a compliant box, whose hint has no effect).
+    texture: micro-texture of the probe surface, sampled in the probe body frame.
+    object_model: for kind "object", a catalog model (drake_grasp.objects.ObjectModel: sdf_path,
+      model_name, body_name, texture). Its link frame has the object's lowest point at z = 0 in
+      its resting orientation, so the probe presses the face the object rests on into the gel;
+      the object's own material (rigid or compliant, mesh hint) and texture apply.
+    """
+
+    kind: str = "sphere"
+    radius_m: float = 0.005
+    resolution_hint_m: float = 0.0005
+    texture: SurfaceTexture | None = None
+    object_model: object = None
+
+    def __post_init__(self):
+        if self.kind not in PROBE_KINDS:
+            raise ValueError(f"unknown probe {self.kind!r}; expected one of {PROBE_KINDS}")
+        if not self.radius_m > 0:
+            raise ValueError(f"probe radius must be positive, got {self.radius_m} m")
+        if (self.kind == "object") != (self.object_model is not None):
+            raise ValueError("an object_model goes with kind 'object', and only with it")
+
+
+def default_plate_texture() -> SurfaceTexture:
+    """Ridges 1 mm apart along x of the plate, 0.1 mm high: clearly visible, well resolved."""
+    return SurfaceTexture(kind="ridges", period_m=1e-3, amplitude_m=1e-4, direction=(1.0, 0.0, 0.0))
+
+
+@dataclass
+class ProbeScene:
+    """Handles to a built probe scene. X_WS is the sensing-face pose; depths are along -z_S."""
+
+    diagram: object
+    plant: MultibodyPlant
+    sensor: GelSightSensor
+    probe: ProbeSpec
+    probe_body: object
+    gel_geometry_id: object
+    probe_geometry_id: object  # the (first) collision geometry of the probe
+    X_WS: RigidTransform
+    context: object = field(default=None)
+
+    def __post_init__(self):
+        self.context = self.diagram.CreateDefaultContext()
+        self.plant_context = self.plant.GetMyContextFromRoot(self.context)
+        self.sensor_context = self.sensor.GetMyContextFromRoot(self.context)
+        self.set_depth(-1e-3)  # start clear of the gel
+
+    def set_depth(self, depth_m: float) -> None:
+        """Pose the probe so its lowest point lies depth_m below the face (negative: a gap)."""
+        X_SP = _probe_pose_in_face(self.probe, depth_m)
+        self.plant.SetFreeBodyPose(self.plant_context, self.probe_body, self.X_WS @ X_SP)
+
+    def normal_force(self) -> float:
+        """Drake's contact force on the gel along -z_S (the push into the gel), newtons."""
+        results = self.plant.get_contact_results_output_port().Eval(self.plant_context)
+        z_W = self.X_WS.rotation().matrix()[:, 2]
+        total = 0.0
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            f_W = info.F_Ac_W().translational()  # force on the body of geometry M
+            # The force on the gel pushes it along -z_S, so the push magnitude is -f . z_S.
+            sign = 1.0 if surface.id_M() == self.gel_geometry_id else -1.0
+            total += -sign * float(f_W @ z_W)
+        return total
+
+    def find_depth_for_force(self, force_n: float, tol_n: float = 1e-3) -> float:
+        """Bisect the depth whose Drake normal force is force_n (monotonic in depth)."""
+        if not force_n > 0:
+            raise ValueError(f"target force must be positive, got {force_n} N")
+        # Past half the thickness the compliant box's pressure falls again (it peaks at the mid-plane),
+        # so force is monotonic in depth only up to t/2, where d = p (t/2) / E_h also holds.
+        lo, hi = 0.0, pad.GEL_THICKNESS_M * 0.5
+        self.set_depth(hi)
+        if self.normal_force() < force_n:
+            raise ValueError(
+                f"{force_n} N is out of reach: {self.normal_force():.2f} N already pushes the "
+                f"probe {hi * 1e3:.2f} mm (half) into the {pad.GEL_THICKNESS_M * 1e3:.1f} mm gel; use a larger probe"
+            )
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            self.set_depth(mid)
+            force = self.normal_force()
+            if abs(force - force_n) < tol_n:
+                break
+            lo, hi = (mid, hi) if force < force_n else (lo, mid)
+        return mid
+
+
+def _probe_pose_in_face(probe: ProbeSpec, depth_m: float) -> RigidTransform:
+    """X_SP: probe body P in face frame S with its lowest point at z_S = -depth_m."""
+    r = probe.radius_m
+    if probe.kind == "sphere":
+        return RigidTransform([0.0, 0.0, r - depth_m])
+    if probe.kind == "cylinder":
+        return RigidTransform([0.0, 0.0, _CYLINDER_LENGTH_M / 2 - depth_m])
+    if probe.kind == "box-edge":
+        # A square bar of half-width r rolled 45 degrees: its lowest edge sits r sqrt(2) below
+        # the centre.
+        return RigidTransform(RollPitchYaw(np.pi / 4, 0.0, 0.0), [0.0, 0.0, r * np.sqrt(2) - depth_m])
+    if probe.kind == "object":
+        return RigidTransform([0.0, 0.0, -depth_m])  # the link frame sits at the lowest point
+    return RigidTransform([0.0, 0.0, PLATE_THICKNESS_M / 2 - depth_m])
+
+
+_CYLINDER_LENGTH_M = 0.01
+
+
+def _probe_shape(probe: ProbeSpec):
+    r = probe.radius_m
+    if probe.kind == "sphere":
+        return Sphere(r)
+    if probe.kind == "cylinder":
+        return Cylinder(r, _CYLINDER_LENGTH_M)
+    if probe.kind == "box-edge":
+        return Box(BOX_EDGE_LENGTH_M, 2 * r, 2 * r)
+    return Box(PLATE_SIZE_M[0], PLATE_SIZE_M[1], PLATE_THICKNESS_M)
+
+
+def build_probe_scene(
+    *,
+    probe: ProbeSpec,
+    optics: OpticsConfig | None = None,
+    seed: int = 0,
+    side: str = "left",
+    X_WS: RigidTransform | None = None,
+    representation: str = "polygon",
+) -> ProbeScene:
+    """A gel with face frame at X_WS (default: the world frame) and a free rigid probe."""
+    optics = optics or OpticsConfig()
+    X_WS = X_WS if X_WS is not None else RigidTransform()
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant.set_contact_model(ContactModel.kHydroelasticWithFallback)
+    plant.set_contact_surface_representation(
+        HydroelasticContactRepresentation.kPolygon if representation == "polygon" else HydroelasticContactRepresentation.kTriangle
+    )
+    friction = CoulombFriction(pad.GEL_FRICTION, pad.GEL_FRICTION)
+
+    inertia = SpatialInertia(0.05, np.zeros(3), UnitInertia.SolidSphere(0.01))
+    gel_body = plant.AddRigidBody(f"{side}_gel_pad", inertia)
+    # The gel box centre sits t/2 below the face, so the face frame is X_GS = [0, 0, t/2].
+    X_GS = RigidTransform([0.0, 0.0, pad.GEL_THICKNESS_M / 2])
+    plant.WeldFrames(plant.world_frame(), gel_body.body_frame(), X_WS @ X_GS.inverse())
+    gel_props = ProximityProperties()
+    AddCompliantHydroelasticProperties(pad.GEL_THICKNESS_M, pad.HYDROELASTIC_MODULUS_PA, gel_props)
+    gel_props.AddProperty("material", "hunt_crossley_dissipation", pad.HUNT_CROSSLEY_DISSIPATION_S_PER_M)
+    gel_props.AddProperty("material", "coulomb_friction", friction)
+    gel_id = plant.RegisterCollisionGeometry(
+        gel_body, RigidTransform(), Box(pad.FACE_LENGTH_M, pad.FACE_WIDTH_M, pad.GEL_THICKNESS_M), f"{side}_gel", gel_props
+    )
+    face_frame = plant.AddFrame(FixedOffsetFrame(f"{side}_gel_face", gel_body.body_frame(), X_GS))
+
+    if probe.kind == "object":
+        model = probe.object_model
+        (instance,) = Parser(plant).AddModels(str(model.sdf_path))
+        probe_body = plant.GetBodyByName(model.body_name, instance)
+        probe_ids = plant.GetCollisionGeometriesForBody(probe_body)
+        texture = probe.texture if probe.texture is not None else model.texture
+    else:
+        probe_body = plant.AddRigidBody("probe", inertia)
+        probe_props = ProximityProperties()
+        AddRigidHydroelasticProperties(probe.resolution_hint_m, probe_props)
+        probe_props.AddProperty("material", "coulomb_friction", friction)
+        probe_ids = [plant.RegisterCollisionGeometry(probe_body, RigidTransform(), _probe_shape(probe), "probe", probe_props)]
+        texture = probe.texture
+        if probe.kind == "textured-plate" and texture is None:
+            texture = default_plate_texture()
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    plant.Finalize()
+
+    sensor = builder.AddSystem(
+        GelSightSensor(
+            plant=plant,
+            gel_geometry_id=gel_id,
+            face_frame=face_frame,
+            pad_spec=pad.PadSpec(),
+            optics=optics,
+            textures={geometry_id: texture for geometry_id in probe_ids} if texture is not None else {},
+            seed=seed,
+            side=side,
+        )
+    )
+    sensor.set_name(f"{side}_gelsight")
+    builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
+    builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+    diagram = builder.Build()
+    return ProbeScene(
+        diagram=diagram,
+        plant=plant,
+        sensor=sensor,
+        probe=ProbeSpec(probe.kind, probe.radius_m, probe.resolution_hint_m, texture, probe.object_model),
+        probe_body=probe_body,
+        gel_geometry_id=gel_id,
+        probe_geometry_id=probe_ids[0],
+        X_WS=X_WS,
+    )
