@@ -24,9 +24,11 @@ def _plant_config() -> MultibodyPlantConfig:
         # 2 ms: Drake's hydroelastic grasp measurements in tactile-and-drake.md held at 1-2 ms
         # and failed at 5 ms; 2 ms is the largest step that held.
         time_step=0.002,
-        # Set explicitly (Drake's own hydroelastic grasp example uses lagged): SAP-based, so it
-        # also supports the arm's implicit PD actuators.
-        discrete_contact_approximation="lagged",
+        # Set explicitly. SAP, Drake's recommended approximation for hydroelastic contact: it
+        # supports the arm's implicit PD actuators, and objects resting on the 1e7 Pa table
+        # come to rest under it, where four soft catalog objects kept vibrating under "lagged"
+        # (drake-grasp objects check: 118/118 at rest with sap, 114/118 with lagged).
+        discrete_contact_approximation="sap",
         contact_model="hydroelastic_with_fallback",
         contact_surface_representation="polygon",
     )

@@ -8,7 +8,7 @@ from drake_grasp.station import build_station
 
 def test_defaults_set_the_contact_approximation_explicitly():
     scenario = load_scenario()
-    assert scenario.plant_config.discrete_contact_approximation == "lagged"
+    assert scenario.plant_config.discrete_contact_approximation == "sap"
     assert scenario.plant_config.contact_model == "hydroelastic_with_fallback"
 
 

@@ -18,7 +18,7 @@ EXPECTED_PORTS = {
 
 ONE_OF_EVERYTHING = """
 render_backend: EGL
-plant_config: {time_step: 0.001, discrete_contact_approximation: sap}
+plant_config: {time_step: 0.001, discrete_contact_approximation: lagged}
 object: {shape: cylinder, size: [0.03, 0.12], mass_kg: 0.4, friction: 0.5, x: 0.6, y: -0.1, yaw: 0.4}
 kinect_color: {width: 160, height: 90}
 kinect_depth: {width: 64, height: 53}

@@ -1,0 +1,1 @@
+"""Automated data collection (the paper's Section 5): controller, trials, sharded dataset."""

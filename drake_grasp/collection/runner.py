@@ -1,0 +1,246 @@
+"""Running a collection: shards of trials over a process pool (or Ray), resumable, deterministic.
+
+Trial i uses object `object_ids[(i // shard_size) % len(object_ids)]`, so every shard holds one
+object and a worker builds one station per shard; its randomness comes from (seed, i) alone
+(TrialSpec), so the dataset is the same for any number of workers or backend.
+
+Resume: finished shards are listed in `manifest.json` with their checksums; a shard is written
+under a temporary name and renamed into place only when complete, and the manifest is rewritten
+atomically after each shard. Rerunning the same command after any interruption (even SIGKILL)
+skips the finished shards and recomputes the rest: nothing is duplicated, nothing lost.
+"""
+
+import dataclasses as dc
+import hashlib
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+from pathlib import Path
+
+from drake_grasp import __version__
+from drake_grasp.collection.schema import DatasetError, read_manifest, verify_shard, write_manifest, write_shard
+from drake_grasp.collection.wear import gel_generations
+
+DEFAULT_SHARD_SIZE = 16
+
+
+@dc.dataclass(frozen=True)
+class CollectionPlan:
+    object_ids: tuple
+    trials: int
+    seed: int = 0
+    shard_size: int = DEFAULT_SHARD_SIZE
+    scenario_yaml: str = ""  # the scenario, as yaml_dump_typed wrote it ("" = defaults)
+
+    def __post_init__(self):
+        if self.trials <= 0:
+            raise ValueError(f"--trials must be positive, got {self.trials}")
+        if self.shard_size <= 0:
+            raise ValueError(f"shard size must be positive, got {self.shard_size}")
+        if not self.object_ids:
+            raise ValueError("no objects to collect on")
+
+    @property
+    def shard_count(self) -> int:
+        return -(-self.trials // self.shard_size)
+
+    def shard_trials(self, shard: int) -> range:
+        return range(shard * self.shard_size, min(self.trials, (shard + 1) * self.shard_size))
+
+    def object_for_trial(self, i: int) -> str:
+        return self.object_ids[(i // self.shard_size) % len(self.object_ids)]
+
+    def identity(self) -> dict:
+        """What a resumed run must agree on (trial count may grow: more trials extend it)."""
+        scenario_hash = hashlib.sha256(self.scenario_yaml.encode()).hexdigest()[:16]
+        return {"object_ids": list(self.object_ids), "seed": self.seed, "shard_size": self.shard_size,
+                "scenario_hash": scenario_hash, "software_version": __version__}
+
+
+def _scenario(plan: CollectionPlan, object_id: str):
+    from drake_grasp.scenario import load_scenario
+
+    scenario = load_scenario(data=plan.scenario_yaml) if plan.scenario_yaml else load_scenario()
+    scenario.object = dc.replace(scenario.object, catalog_id=object_id, file="")
+    return scenario
+
+
+# ---- worker side -------------------------------------------------------------------------
+
+_worker = {"world": None, "object_id": None, "queue": None, "parent": None}
+
+
+def _init_worker(progress_queue, parent_pid):
+    _worker["queue"], _worker["parent"] = progress_queue, parent_pid
+
+
+def _world_for(plan: CollectionPlan, object_id: str):
+    from drake_grasp.collection.trial import CollectionWorld, object_description
+
+    if _worker["object_id"] != object_id:
+        scenario = _scenario(plan, object_id)
+        _worker["world"] = CollectionWorld(scenario, object_description(scenario))
+        _worker["object_id"] = object_id
+    return _worker["world"]
+
+
+def run_shard(plan: CollectionPlan, out_dir: str, shard: int) -> dict:
+    """Simulates one shard's trials and writes it atomically; returns its manifest entry."""
+    from drake_grasp.collection.trial import TrialSpec
+
+    trials = plan.shard_trials(shard)
+    world = _world_for(plan, plan.object_for_trial(trials.start))
+    records = []
+    for i in trials:
+        if _worker["parent"] is not None and os.getppid() != _worker["parent"]:
+            os._exit(1)  # the collector was killed: stop rather than write an orphan shard
+        spec = TrialSpec(index=i, dataset_seed=plan.seed, object_id=plan.object_for_trial(i),
+                         gel_generation=gel_generations(plan.seed, i))
+        record = world.run(spec)
+        records.append(record)
+        if _worker["queue"] is not None:
+            _worker["queue"].put((record.valid, record.label))
+    name = f"shard-{shard:06d}.h5"
+    attrs = {"software_version": __version__, "dataset_seed": plan.seed, "first_trial": trials.start,
+             "scenario_hash": plan.identity()["scenario_hash"]}
+    write_start = time.perf_counter()
+    digest = write_shard(Path(out_dir) / name, records, image_shapes=world.image_shapes(), attrs=attrs)
+    return {"file": name, "first": trials.start, "count": len(trials), "sha256": digest,
+            "valid": sum(r.valid for r in records), "successes": sum(r.label == 1 for r in records),
+            "wall_s": sum(r.timings["wall_s"] for r in records),
+            "render_s": sum(r.timings.get("render_s", 0.0) for r in records),
+            "write_s": time.perf_counter() - write_start}
+
+
+def _run_shard_task(args):
+    plan, out_dir, shard = args
+    return shard, run_shard(plan, out_dir, shard)
+
+
+# ---- collector side ----------------------------------------------------------------------
+
+def _open_manifest(out_dir: Path, plan: CollectionPlan) -> dict:
+    identity = plan.identity()
+    if (out_dir / "manifest.json").is_file():
+        manifest = read_manifest(out_dir)
+        different = [key for key, value in identity.items() if manifest.get(key) != value]
+        if different:
+            raise ValueError(f"{out_dir} holds a different collection ({', '.join(different)} differ); "
+                             f"use another --out or the original options")
+        manifest["trials"] = max(manifest.get("trials", 0), plan.trials)
+        return manifest
+    return {**identity, "trials": plan.trials, "schema_version": 1, "shards": {}}
+
+
+def pending_shards(out_dir: Path, plan: CollectionPlan, manifest: dict) -> list:
+    """Shards still to simulate: not in the manifest, or listed but missing or damaged."""
+    todo = []
+    for shard in range(plan.shard_count):
+        entry = manifest["shards"].get(str(shard))
+        if entry is None or entry["count"] != len(plan.shard_trials(shard)):
+            todo.append(shard)
+            continue
+        try:
+            verify_shard(out_dir / entry["file"], entry["sha256"], plan.shard_trials(shard))
+        except DatasetError as error:
+            print(f"collect: {error}; simulating it again")
+            del manifest["shards"][str(shard)]
+            todo.append(shard)
+    return todo
+
+
+def collect(out_dir, plan: CollectionPlan, *, workers: int | None = None, backend: str = "local",
+            progress: bool = True) -> dict:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in out_dir.glob("*.tmp"):
+        stale.unlink()  # a shard or manifest a killed run left half-written
+    manifest = _open_manifest(out_dir, plan)
+    write_manifest(out_dir, manifest)
+    todo = pending_shards(out_dir, plan, manifest)
+    workers = workers or os.cpu_count() or 1
+    done_trials = sum(e["count"] for e in manifest["shards"].values())
+    bar = _Progress(total=plan.trials, initial=done_trials, enabled=progress)
+    tasks = [(plan, str(out_dir), shard) for shard in todo]
+    if backend == "ray":
+        results = _run_ray(tasks, workers, bar)
+    elif backend == "local":
+        results = _run_local(tasks, workers, bar)
+    else:
+        raise ValueError(f"unknown backend {backend!r}; expected local or ray")
+    try:
+        for shard, entry in results:
+            manifest["shards"][str(shard)] = entry
+            write_manifest(out_dir, manifest)
+    finally:
+        bar.close()
+    return manifest
+
+
+def _run_local(tasks, workers, bar):
+    if workers == 1 or len(tasks) <= 1:
+        _init_worker(bar, None)  # in-process: trials report straight to the bar
+        yield from map(_run_shard_task, tasks)
+        return
+    context = mp.get_context("spawn")  # no forked VTK/OpenGL or Drake state in the workers
+    progress_queue = context.Queue()
+    stop = threading.Event()
+    pump = threading.Thread(target=bar.pump, args=(progress_queue, stop), daemon=True)
+    pump.start()
+    try:
+        with context.Pool(workers, initializer=_init_worker, initargs=(progress_queue, os.getpid())) as pool:
+            yield from pool.imap_unordered(_run_shard_task, tasks)
+    finally:
+        stop.set()
+        pump.join()
+
+
+def _run_ray(tasks, workers, bar):
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("--backend ray needs Ray: pip install 'drake_grasp[ray]' (or ray)") from None
+    if not ray.is_initialized():
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(_run_shard_task)
+    pending = [remote.remote(task) for task in tasks]
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        shard, entry = ray.get(ready[0])
+        bar.add(entry["count"], entry["valid"], entry["successes"])  # Ray reports per shard
+        yield shard, entry
+
+
+class _Progress:
+    """tqdm bar of trials with trials/s and the running success rate."""
+
+    def __init__(self, *, total, initial, enabled):
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=total, initial=initial, unit="trial", disable=not enabled, smoothing=0.1)
+        self._valid = self._success = 0
+
+    def add(self, n, valid, success):
+        self._valid += valid
+        self._success += success
+        self._bar.update(n)
+        if self._valid:
+            self._bar.set_postfix(success=f"{self._success / self._valid:.0%}")
+
+    def put(self, item):
+        """One trial's (valid, label), from a worker in this process."""
+        valid, label = item
+        self.add(1, int(valid), int(label == 1))
+
+    def pump(self, progress_queue, stop):
+        """Forwards the workers' per-trial reports to the bar until `stop` is set."""
+        while not stop.is_set() or not progress_queue.empty():
+            try:
+                self.put(progress_queue.get(timeout=0.2))
+            except queue.Empty:
+                continue
+
+    def close(self):
+        self._bar.close()

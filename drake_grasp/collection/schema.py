@@ -1,0 +1,234 @@
+"""The dataset on disk: HDF5 shards of trials, a manifest, and the reader training uses.
+
+Layout of a dataset directory:
+
+    manifest.json          dataset seed, trial count, shard size, scenario hash, software
+                           version, and for every finished shard its file name, trial range
+                           and SHA-256 (written atomically after each shard)
+    shard-000000.h5        trials [0, S), then [S, 2S), ... (S = trials per shard)
+
+Each shard holds its trials stacked along the first axis of every dataset (n = trials in it):
+
+    trial_index            (n,) int64      global trial number i
+    trial_seed             (n,) uint64     the seed trial i's randomness came from: (dataset seed, i)
+    object_id              (n,) str        which object; object_json (n,) str its properties,
+                                           for analysis only, never a model input
+    valid                  (n,) bool       false: the trial failed (IK, simulation); see invalid_reason
+    invalid_reason         (n,) str
+    label                  (n,) int8       1 success, 0 failure, -1 invalid
+    theta                  (n, 5) float64  grasp parameters [x m, y m, z m, phi rad, F N]
+    gripper_pose_tb        (n, 7) float64  grasp-centre pose at Tb: x, y, z (m), quaternion w, x, y, z
+    gripper_width_tb       (n,) float64    measured gap between the gels at Tb, m
+    gripper_force_tb       (n,) float64    grip force applied at Tb, N
+    cylinder_fit           (n, 4) float64  the depth-image cylinder [x, y, radius, top z] (m)
+    object_xy_true         (n, 2) float64  the object's true position at Ta (for the fit's error)
+    outcome/lift_height_m  (n,) float64    object rise between Tb and Tc
+    outcome/slip_m         (n,) float64    object motion relative to the gripper, Tb -> Tc
+    outcome/rotation_rad   (n,) float64    object rotation relative to the gripper, Tb -> Tc
+    gel_generation         (n, 2) int32    left, right gel instance in use (sensor wear)
+    rgb/{ta,tb,tc}         (n, H, W, 3) uint8    front colour camera
+    depth/{ta,tb,tc}       (n, h, w) float32     front depth, m (0: out of range)
+    gelsight_left/{ta,tb,tc}, gelsight_right/{ta,tb,tc}   (n, Hg, Wg, 3) uint8
+    pressure_left/tb, pressure_right/tb                   (n, Hg, Wg) float32, Pa
+    timings/{sim_s,wall_s,render_s}                        (n,) float64
+
+Shard attributes: schema_version, software_version, scenario_hash, dataset_seed, first_trial.
+Images are chunked one trial per chunk and LZF-compressed (fast, lossless).
+"""
+
+import dataclasses as dc
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+SCHEMA_VERSION = 1
+MANIFEST = "manifest.json"
+SNAPSHOTS = ("ta", "tb", "tc")
+IMAGE_GROUPS = ("rgb", "depth", "gelsight_left", "gelsight_right")
+PRESSURE_KEYS = ("pressure_left/tb", "pressure_right/tb")
+_STRINGS = h5py.string_dtype()
+
+
+class DatasetError(RuntimeError):
+    """A dataset or shard is missing, truncated, corrupted or inconsistent (named in the message)."""
+
+
+@dc.dataclass
+class TrialRecord:
+    """Everything one trial stores (see the module docstring for units)."""
+
+    trial_index: int
+    trial_seed: int
+    object_id: str
+    object_json: str
+    valid: bool
+    invalid_reason: str
+    label: int
+    theta: np.ndarray
+    gripper_pose_tb: np.ndarray
+    gripper_width_tb: float
+    gripper_force_tb: float
+    cylinder_fit: np.ndarray
+    object_xy_true: np.ndarray
+    lift_height_m: float
+    slip_m: float
+    rotation_rad: float
+    gel_generation: tuple
+    images: dict  # "rgb/ta" -> array, ... (missing for an invalid trial: zeros are written)
+    timings: dict  # sim_s, wall_s, render_s
+
+
+SCALARS = {
+    "trial_index": np.int64, "trial_seed": np.uint64, "label": np.int8, "valid": np.bool_,
+    "gripper_width_tb": np.float64, "gripper_force_tb": np.float64,
+}
+VECTORS = {"theta": 5, "gripper_pose_tb": 7, "cylinder_fit": 4, "object_xy_true": 2}
+OUTCOMES = ("lift_height_m", "slip_m", "rotation_rad")
+TIMINGS = ("sim_s", "wall_s", "render_s")
+
+
+def image_keys():
+    keys = [f"{group}/{snapshot}" for group in IMAGE_GROUPS for snapshot in SNAPSHOTS]
+    return keys + list(PRESSURE_KEYS)
+
+
+def write_shard(path: Path, records: list, *, image_shapes: dict, attrs: dict) -> str:
+    """Writes the records to `path` atomically (a temporary name, fsync, rename); returns the
+    file's SHA-256. `image_shapes` maps every image key to (shape, dtype) so invalid trials
+    can be filled with zeros."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    n = len(records)
+    with h5py.File(tmp, "w") as f:
+        for key, value in attrs.items():
+            f.attrs[key] = value
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        for name, dtype in SCALARS.items():
+            f.create_dataset(name, data=np.array([getattr(r, name) for r in records], dtype=dtype))
+        for name, width in VECTORS.items():
+            f.create_dataset(name, data=np.array([np.asarray(getattr(r, name), float).reshape(width)
+                                                  for r in records]).reshape(n, width))
+        for name in ("object_id", "object_json", "invalid_reason"):
+            f.create_dataset(name, data=[getattr(r, name) for r in records], dtype=_STRINGS)
+        f.create_dataset("gel_generation", data=np.array([r.gel_generation for r in records], np.int32))
+        for name in OUTCOMES:
+            f.create_dataset(f"outcome/{name}", data=np.array([getattr(r, name) for r in records], float))
+        for name in TIMINGS:
+            f.create_dataset(f"timings/{name}", data=np.array([r.timings.get(name, 0.0) for r in records], float))
+        for key in image_keys():
+            shape, dtype = image_shapes[key]
+            data = f.create_dataset(key, shape=(n, *shape), dtype=dtype, chunks=(1, *shape), compression="lzf")
+            for i, record in enumerate(records):
+                if key in record.images:
+                    data[i] = np.asarray(record.images[key], dtype=dtype).reshape(shape)
+        f.flush()
+        os.fsync(f.id.get_vfd_handle())
+    digest = file_sha256(tmp)
+    os.replace(tmp, path)
+    return digest
+
+
+def file_sha256(path: Path) -> str:
+    sha = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            sha.update(block)
+    return sha.hexdigest()
+
+
+def read_manifest(directory: Path) -> dict:
+    path = Path(directory) / MANIFEST
+    if not path.is_file():
+        raise DatasetError(f"{directory}: no {MANIFEST}; is this a drake-grasp dataset directory?")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise DatasetError(f"{path}: corrupted manifest ({error})") from None
+
+
+def write_manifest(directory: Path, manifest: dict) -> None:
+    path = Path(directory) / MANIFEST
+    tmp = path.with_name(MANIFEST + ".tmp")
+    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
+    with open(tmp, "rb") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def verify_shard(path: Path, expected_sha256: str | None = None, expected_trials: range | None = None) -> None:
+    """Raises DatasetError naming the shard if it is missing, truncated, corrupted or wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path.name}: shard missing")
+    if expected_sha256 is not None and file_sha256(path) != expected_sha256:
+        raise DatasetError(f"{path.name}: shard corrupted or truncated (checksum mismatch)")
+    try:
+        with h5py.File(path, "r") as f:
+            indices = f["trial_index"][:]
+            for key in image_keys():
+                if f[key].shape[0] != len(indices):
+                    raise DatasetError(f"{path.name}: {key} has {f[key].shape[0]} trials, expected {len(indices)}")
+    except (OSError, KeyError) as error:
+        raise DatasetError(f"{path.name}: shard unreadable ({error})") from None
+    if expected_trials is not None and list(indices) != list(expected_trials):
+        raise DatasetError(f"{path.name}: holds trials {indices[0]}..{indices[-1]}, expected "
+                           f"{expected_trials.start}..{expected_trials.stop - 1}")
+
+
+class Dataset:
+    """Read access to a finished (or partial) dataset: shards listed by the manifest.
+
+    Opens shard files lazily and per process (h5py handles must not cross fork), so a torch
+    DataLoader's workers can each stream from it. `verify=True` checks every shard's checksum.
+    """
+
+    def __init__(self, directory, *, verify: bool = False):
+        self.directory = Path(directory)
+        self.manifest = read_manifest(self.directory)
+        self.shards = sorted(self.manifest.get("shards", {}).values(), key=lambda s: s["first"])
+        if verify:
+            for shard in self.shards:
+                verify_shard(self.directory / shard["file"], shard["sha256"],
+                             range(shard["first"], shard["first"] + shard["count"]))
+        self._offsets = np.cumsum([0] + [s["count"] for s in self.shards])
+        self._handles = {}
+        self._pid = os.getpid()
+
+    def __len__(self) -> int:
+        return int(self._offsets[-1])
+
+    def _file(self, shard_number: int) -> h5py.File:
+        if os.getpid() != self._pid:  # forked into a worker: reopen everything
+            self._handles, self._pid = {}, os.getpid()
+        if shard_number not in self._handles:
+            path = self.directory / self.shards[shard_number]["file"]
+            try:
+                self._handles[shard_number] = h5py.File(path, "r")
+            except OSError as error:
+                raise DatasetError(f"{path.name}: shard unreadable ({error})") from None
+        return self._handles[shard_number]
+
+    def locate(self, i: int):
+        """(open shard file, row) of the dataset's i-th stored trial."""
+        if not 0 <= i < len(self):
+            raise IndexError(f"trial {i} out of range (dataset has {len(self)})")
+        shard = int(np.searchsorted(self._offsets, i, side="right") - 1)
+        return self._file(shard), i - int(self._offsets[shard])
+
+    def read(self, i: int, keys) -> dict:
+        f, row = self.locate(i)
+        return {key: f[key][row] for key in keys}
+
+    def column(self, key: str) -> np.ndarray:
+        """One small per-trial field (e.g. "label", "object_id", "theta") over the whole dataset."""
+        parts = [self._file(s)[key][:] for s in range(len(self.shards))]
+        if not parts:
+            return np.array([])
+        values = np.concatenate(parts)
+        if values.dtype == object:
+            values = np.array([v.decode() if isinstance(v, bytes) else v for v in values])
+        return values

@@ -1,0 +1,25 @@
+"""The object library: generated shapes x a material library, held-out split, user meshes.
+
+    from drake_grasp.objects import catalog, load_object_model
+    info = catalog()[0]                    # ObjectInfo: id, split, family, material, mass, ...
+    model = load_object_model(info.id)     # ObjectModel: sdf_path, model_name, body_name, texture
+
+Modules: materials (coupled material properties and their sources), shapes (families as convex
+pieces), meshing (contact refinement, mass properties, resting pose), catalog (the 106 + 12
+objects), sdf (model files), library (ids -> cached models), user (registered meshes),
+check (rest test on the table), sheet (contact sheet).
+"""
+
+from drake_grasp.objects.catalog import (DEFAULT_SEED, GRIPPER_OPENING_M, HELDOUT, N_HELDOUT, N_TRAIN,
+                                         ObjectInfo, catalog)
+from drake_grasp.objects.library import (BODY_NAME, ObjectModel, find_object, list_objects,
+                                         load_object_model, user_objects)
+from drake_grasp.objects.materials import MATERIALS, MaterialSample
+from drake_grasp.objects.shapes import FAMILIES
+from drake_grasp.objects.user import add_user_object
+
+__all__ = [
+    "BODY_NAME", "DEFAULT_SEED", "FAMILIES", "GRIPPER_OPENING_M", "HELDOUT", "MATERIALS", "N_HELDOUT",
+    "N_TRAIN", "MaterialSample", "ObjectInfo", "ObjectModel", "add_user_object", "catalog",
+    "find_object", "list_objects", "load_object_model", "user_objects",
+]
