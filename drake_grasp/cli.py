@@ -14,6 +14,7 @@ COMMAND_MODULES = [
     "drake_grasp.commands.render",
     "drake_grasp.commands.objects",
     "drake_grasp.commands.collect",
+    "training.commands",
 ]
 
 

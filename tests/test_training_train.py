@@ -1,0 +1,150 @@
+"""Training, checkpoints, evaluation and the `train` / `table1` commands, on tiny synthetic data."""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from drake_grasp.collection import schema
+from training.commands import register_table1, register_train
+from training.config import load_config
+from training.dataset import valid_trials
+from training.evaluate import evaluate_trials, mean_and_stderr
+from training.synthetic import write_synthetic_dataset
+from training.train import CHECKPOINT, METRICS, load_checkpoint, recalibrate_batchnorm, train
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    return write_synthetic_dataset(tmp_path_factory.mktemp("synthetic"), trials=36, objects=6, seed=3,
+                                   rgb_shape=(45, 80), depth_shape=(27, 32), gelsight_shape=(60, 80),
+                                   trials_per_shard=12, invalid_fraction=0.0)
+
+
+def _cli(argv):
+    parser = argparse.ArgumentParser(prog="drake-grasp")
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    register_train(subparsers)
+    register_table1(subparsers)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_the_fusion_model_overfits_a_handful_of_trials(data_dir, tmp_path):
+    trials = valid_trials(schema.Dataset(data_dir))[:8]
+    config = load_config("tiny", ["train.epochs=40", "train.lr=3e-4", "train.batch_size=8"])
+    metrics = train(data_dir=data_dir, variant="tactile_vision", out_dir=tmp_path, config=config,
+                    train_trials=trials, progress=False)
+    last = metrics["epochs"][-5:]
+    assert all(epoch["train_accuracy_running"] == 1.0 for epoch in last)  # training accuracy 100%
+    assert last[-1]["loss"] < 0.05
+    # The saved model gets them right in evaluation mode too (centre crops, BatchNorm statistics
+    # re-estimated after training).
+    model, _, _ = load_checkpoint(tmp_path / CHECKPOINT)
+    result = evaluate_trials(model, "tactile_vision", data_dir, trials, config, torch.device("cpu"))
+    assert result["accuracy"] == 1.0
+
+
+class _DictNet(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.conv, self.norm = torch.nn.Conv2d(3, 4, 3), torch.nn.BatchNorm2d(4)
+
+    def forward(self, batch):
+        return self.norm(self.conv(batch["x"]))
+
+
+def test_batchnorm_recalibration_gives_the_training_data_statistics():
+    torch.manual_seed(0)
+    net = _DictNet().eval()
+    batches = [{"x": torch.randn(8, 3, 6, 6) * 3 + 1} for _ in range(4)]
+    recalibrate_batchnorm(net, batches, torch.device("cpu"), max_batches=10)
+    with torch.no_grad():
+        features = torch.cat([net.conv(b["x"]) for b in batches])  # (32, 4, 4, 4)
+    np.testing.assert_allclose(net.norm.running_mean, features.mean(dim=(0, 2, 3)), rtol=1e-4, atol=1e-5)
+    assert net.norm.momentum == 0.1 and not net.training  # restored
+
+
+def test_a_checkpoint_reloads_with_its_config_and_predictions(data_dir, tmp_path):
+    trials = valid_trials(schema.Dataset(data_dir))
+    config = load_config("tiny", ["train.epochs=1", "model.pose_hidden=8"])
+    metrics = train(data_dir=data_dir, variant="vision_pose", out_dir=tmp_path, config=config,
+                    train_trials=trials[:16], test_trials=trials[16:], seed=5, progress=False)
+    written = json.loads((tmp_path / METRICS).read_text())
+    assert written["test_accuracy"] == metrics["test_accuracy"] and len(written["epochs"]) == 1
+    model, loaded_config, checkpoint = load_checkpoint(tmp_path / CHECKPOINT)
+    assert loaded_config == config and checkpoint["seed"] == 5 and checkpoint["variant"] == "vision_pose"
+    assert checkpoint["train_trials"] == trials[:16].tolist()
+    again = evaluate_trials(model, "vision_pose", data_dir, trials[16:], loaded_config, torch.device("cpu"))
+    assert again["trial_indices"] == metrics["test_predictions"]["trial_indices"]
+    np.testing.assert_allclose(again["probabilities"], metrics["test_predictions"]["probabilities"], atol=1e-6)
+
+
+def test_training_is_reproducible_from_its_seed(data_dir, tmp_path):
+    trials = valid_trials(schema.Dataset(data_dir))[:12]
+    config = load_config("tiny", ["train.epochs=1"])
+    losses = [train(data_dir=data_dir, variant="tactile_left", out_dir=tmp_path / str(k), config=config,
+                    train_trials=trials, progress=False)["epochs"][0]["loss"] for k in range(2)]
+    assert losses[0] == pytest.approx(losses[1], rel=1e-5)
+
+
+def test_train_command(data_dir, tmp_path):
+    out = tmp_path / "run"
+    assert _cli(["train", "--data", str(data_dir), "--model", "tactile_right", "--out", str(out),
+                 "--config", "tiny", "--set", "train.epochs=1", "--quiet"]) == 0
+    metrics = json.loads((out / METRICS).read_text())
+    assert metrics["test_accuracy"] is not None and metrics["split"]["split"] == 0
+    assert _cli(["train", "--data", str(data_dir), "--model", "depth", "--out", str(tmp_path / "all"),
+                 "--config", "tiny", "--set", "train.epochs=1", "--all-objects", "--quiet"]) == 0
+    assert json.loads((tmp_path / "all" / METRICS).read_text())["train_trials"] == 36
+    with pytest.raises(FileNotFoundError):
+        _cli(["train", "--data", str(tmp_path / "nothing"), "--model", "vision", "--out", str(out)])
+
+
+def test_table1_command_writes_every_row_and_resumes(data_dir, tmp_path):
+    argv = ["table1", "--data", str(data_dir), "--out", str(tmp_path), "--config", "tiny", "--quiet",
+            "--models", "tactile_left", "--set", "train.epochs=1", "--set", "evaluate.splits=2"]
+    assert _cli(argv) == 0
+    table = json.loads((tmp_path / "table1.json").read_text())
+    assert [row["key"] for row in table["rows"]] == ["tactile_left", "indentation_svm", "chance"]
+    assert all(len(row["accuracy_per_split"]) == 2 for row in table["rows"])
+    assert (tmp_path / "table1.png").stat().st_size > 0
+    assert "| Chance |" in (tmp_path / "table1.md").read_text()
+    checkpoint = tmp_path / "split-1" / "tactile_left" / CHECKPOINT
+    before = checkpoint.stat().st_mtime_ns
+    assert _cli(argv) == 0  # finished runs are reused
+    assert checkpoint.stat().st_mtime_ns == before
+
+
+def test_mean_and_standard_error():
+    mean, stderr = mean_and_stderr([0.7, 0.8, 0.9])
+    assert mean == pytest.approx(0.8) and stderr == pytest.approx(0.1 / np.sqrt(3))
+
+
+def test_importing_the_commands_does_not_import_torch():
+    code = "import sys, training.commands; sys.exit('torch' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_distributed_data_parallel_on_two_cpu_processes(data_dir, tmp_path):
+    """torchrun with the gloo backend: both ranks train on their halves, rank 0 writes."""
+    script = tmp_path / "ddp.py"
+    script.write_text(
+        "import sys\n"
+        "from training.config import load_config\n"
+        "from training.train import train\n"
+        "config = load_config('tiny', ['train.epochs=1', 'train.batch_size=4', 'data.resize_cache=false'])\n"
+        "train(data_dir=sys.argv[1], variant='tactile_left', out_dir=sys.argv[2], config=config, progress=False)\n")
+    out = tmp_path / "run"
+    done = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2",
+                           str(script), str(data_dir), str(out)], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert done.returncode == 0, done.stderr[-2000:]
+    metrics = json.loads((out / METRICS).read_text())
+    assert metrics["world_size"] == 2 and metrics["epochs"][0]["samples"] == 32  # 36 trials, 2 x 4 x 4 steps
+    assert (out / CHECKPOINT).is_file()

@@ -1,0 +1,99 @@
+"""An optional on-disk cache of the deterministic first transform stage (table crop + resize).
+
+Table 1 trains 7 networks x 3 splits x E epochs over the same trials; decoding full-size images
+from the shards and resizing them again each time costs a CPU core a fifth of its work on the
+2-core CPU preset. With `data.resize_cache: true` one pass writes every trial's resized [Ta, Tb]
+frames to memory-mapped .npy files (about 80 kB a trial at 56 x 56: 0.75 GB for 9,269 trials),
+and training reads rows from them (the page cache does the rest; nothing is loaded whole). Only
+the random window and flip remain per item, so items are identical with and without the cache.
+
+A cache folder is reused when its key (the dataset's shard checksums, the trials, the sizes and
+crop boxes) matches, and rebuilt otherwise.
+"""
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from drake_grasp.collection import schema
+from training.dataset import GraspDataset
+
+IMAGE_MODALITIES = ("rgb", "depth", "gelsight_left", "gelsight_right")
+META = "cache.json"
+
+
+class _Resized(torch.utils.data.Dataset):
+    def __init__(self, dataset: GraspDataset):
+        self.dataset = dataset
+
+    def __len__(self):
+        return len(self.dataset)
+
+    def __getitem__(self, position):
+        return self.dataset.resized(int(self.dataset.trials[position]))
+
+
+def _key(directory, trials, data_config) -> dict:
+    store = schema.Dataset(directory)
+    shards = [(s["file"], s.get("sha256", "")) for s in store.shards]
+    sizes = {m: [getattr(data_config, "gelsight" if m.startswith("gelsight") else m).resize] for m in IMAGE_MODALITIES}
+    fields = {"shards": shards, "sizes": sizes, "rgb_crop_box": data_config.rgb_crop_box,
+              "depth_crop_box": data_config.depth_crop_box, "rgb_camera": vars(data_config.rgb_camera),
+              "depth_camera": vars(data_config.depth_camera), "table": [data_config.table_x_m, data_config.table_y_m],
+              "pad": data_config.gripper_pad_m,
+              "trials": hashlib.sha256(np.asarray(trials, np.int64).tobytes()).hexdigest()}
+    return json.loads(json.dumps(fields))
+
+
+class ResizedCache:
+    """Read access to a built cache folder (memory maps opened lazily, per process)."""
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        meta = json.loads((self.folder / META).read_text())
+        self.trials = np.asarray(meta["trial_list"], np.int64)
+        self.row_of = {int(t): row for row, t in enumerate(self.trials)}
+        self._arrays = {}
+
+    def _array(self, name):
+        if name not in self._arrays:
+            self._arrays[name] = np.load(self.folder / f"{name}.npy", mmap_mode="r")
+        return self._arrays[name]
+
+    def read(self, trial: int, modalities) -> dict:
+        row = self.row_of[int(trial)]
+        out = {"label": self._array("label")[row]}
+        for modality in modalities:
+            out[modality] = np.asarray(self._array(modality)[row])
+        return out
+
+
+def build_cache(directory, trials, data_config, folder, *, num_workers: int = 0, progress: bool = True) -> ResizedCache:
+    """Writes (or reuses) the cache of `trials` in `folder`; returns it."""
+    folder = Path(folder)
+    key = _key(directory, trials, data_config)
+    meta_path = folder / META
+    if meta_path.is_file() and json.loads(meta_path.read_text()).get("key") == key:
+        return ResizedCache(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    meta_path.unlink(missing_ok=True)  # a half-written cache must never look finished
+    modalities = (*IMAGE_MODALITIES, "pose")
+    dataset = GraspDataset(directory, trials, modalities, data_config, train=False)
+    loader = torch.utils.data.DataLoader(_Resized(dataset), batch_size=None, num_workers=num_workers)
+    arrays = {}
+    for row, item in enumerate(tqdm(loader, total=len(dataset), desc="resize cache", disable=not progress,
+                                    unit="trial")):
+        for name, value in item.items():
+            value = np.asarray(value)
+            if name not in arrays:
+                arrays[name] = np.lib.format.open_memmap(folder / f"{name}.npy", mode="w+", dtype=value.dtype,
+                                                         shape=(len(dataset), *value.shape))
+            arrays[name][row] = value
+    for array in arrays.values():
+        array.flush()
+    meta_path.write_text(json.dumps({"key": key, "trial_list": np.asarray(trials).tolist()}))
+    return ResizedCache(folder)

@@ -1,0 +1,112 @@
+"""`drake-grasp train` and `drake-grasp table1` (issue 6). torch is imported inside the commands
+so `drake-grasp --help` stays fast.
+
+    drake-grasp train --data DIR --model tactile_vision --out RUN [--config cpu|gpu|FILE]
+                      [--all-objects] [--split K] [--set train.epochs=2 ...]
+    drake-grasp table1 --data DIR --out DIR [--config cpu|gpu|FILE] [--models a,b] [--set ...]
+
+--config defaults to `auto`: the gpu preset when CUDA is available, else the cpu preset.
+With the cpu preset, table1 runs two trainings at once in spawned processes, so a script that
+calls it must guard its entry point with `if __name__ == "__main__":` (the console script does).
+"""
+
+import json
+from pathlib import Path
+
+MODELS = ("tactile_vision", "vision", "vision_pose", "depth", "tactile", "tactile_left", "tactile_right")
+
+
+def _common(parser):
+    parser.add_argument("--data", required=True, help="dataset folder (manifest.json + shards)")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--config", default="auto",
+                        help="cpu, gpu, or a YAML file (see training/config.py); default auto: gpu when "
+                             "CUDA is available, else cpu")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one config field, e.g. train.epochs=2 (repeatable)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def register_train(subparsers):
+    parser = subparsers.add_parser(
+        "train", help="train one grasp-outcome network",
+        description="Trains one of the paper's Table 1 networks on an object-wise split of the dataset "
+                    "(default split 0), or on every object with --all-objects, and writes "
+                    "checkpoint.pt and metrics.json to --out.")
+    _common(parser)
+    parser.add_argument("--model", required=True, choices=MODELS)
+    parser.add_argument("--all-objects", action="store_true",
+                        help="train on every valid trial (no test set), as the paper did before its grasping test")
+    parser.add_argument("--split", type=int, default=0, help="which object-wise split to hold out (default 0)")
+    parser.set_defaults(func=run_train)
+
+
+def register_table1(subparsers):
+    parser = subparsers.add_parser(
+        "table1", help="reproduce Table 1: every model over object-wise splits",
+        description="Trains and tests every Table 1 network over the config's object-wise splits (3), "
+                    "plus the indentation-feature SVM and chance; writes table1.md, table1.json, "
+                    "table1.png. Finished runs are reused, so an interrupted table resumes.")
+    _common(parser)
+    parser.add_argument("--models", default=",".join(MODELS),
+                        help=f"comma-separated networks to include (default all: {','.join(MODELS)})")
+    parser.set_defaults(func=run_table1)
+
+
+def register(subparsers):
+    """Both commands, for drake_grasp.cli's COMMAND_MODULES convention."""
+    register_train(subparsers)
+    register_table1(subparsers)
+
+
+def _load(args):
+    from training.config import load_config
+
+    if not Path(args.data).is_dir():
+        raise FileNotFoundError(f"--data {args.data}: no such folder")
+    spec = args.config
+    if spec == "auto":
+        import torch
+
+        spec = "gpu" if torch.cuda.is_available() else "cpu"
+    return load_config(spec, args.set)
+
+
+def run_train(args) -> int:
+    config = _load(args)
+    from drake_grasp.collection import schema
+    from training.dataset import valid_trials
+    from training.splits import object_splits
+    from training.train import train
+
+    store = schema.Dataset(args.data)
+    trials = valid_trials(store)
+    if args.all_objects:
+        train_trials, test_trials, extra = trials, None, {"split": "all-objects"}
+    else:
+        if not 0 <= args.split < config.evaluate.splits:
+            raise ValueError(f"--split must be 0..{config.evaluate.splits - 1}, got {args.split}")
+        splits = object_splits(trials, store.column("object_id"), splits=config.evaluate.splits,
+                               test_fraction=config.evaluate.test_fraction, seed=config.evaluate.seed)
+        split = splits[args.split]
+        train_trials, test_trials, extra = split.train_trials, split.test_trials, {"split": split.summary()}
+    metrics = train(data_dir=args.data, variant=args.model, out_dir=args.out, config=config,
+                    train_trials=train_trials, test_trials=test_trials, progress=not args.quiet, extra=extra)
+    summary = {key: metrics.get(key) for key in ("variant", "train_trials", "test_trials", "test_accuracy",
+                                                 "train_seconds", "device")}
+    print(json.dumps(summary))
+    return 0
+
+
+def run_table1(args) -> int:
+    config = _load(args)
+    from training.table1 import run_table1 as run
+
+    networks = tuple(name.strip() for name in args.models.split(",") if name.strip())
+    unknown = set(networks) - set(MODELS)
+    if unknown:
+        raise ValueError(f"--models: unknown {sorted(unknown)} (known: {', '.join(MODELS)})")
+    result = run(data_dir=args.data, out_dir=args.out, config=config, networks=networks, progress=not args.quiet)
+    print((Path(args.out) / "table1.md").read_text(), end="")
+    print(f"{result['seconds']:.0f} s; wrote {args.out}/table1.md, table1.json, table1.png")
+    return 0

@@ -1,0 +1,237 @@
+"""Training configuration: dataclasses, the `cpu` and `gpu` presets, YAML files, overrides.
+
+Layering follows the rest of the project: a preset -> a YAML file -> `--set key=value` overrides.
+A YAML file may name the preset it starts from (`preset: cpu`, default `gpu`) and then give any
+subset of the fields below, nested as in `Config.to_dict()`; unknown keys are rejected, naming
+the key.
+
+Presets and their deviations from the paper (Calandra et al. 2017, section 3):
+
+- `gpu` is the paper's recipe: ResNet-50, RGB and GelSight resized to 256 x 256 with random
+  224 x 224 crops, 20 epochs, Adam 1e-4 decayed tenfold halfway. Its one deviation is the
+  default initialisation: from scratch (`weights: none`), because this project cannot download
+  ImageNet weights; set `model.weights: imagenet` (torchvision's cache) or a .pth path to follow
+  the paper.
+- `cpu` keeps the architecture, optimiser and schedule but is sized so the whole Table 1
+  (7 networks x 3 splits + SVM + chance) on a paper-scale dataset (9,269 trials) fits in about
+  4 hours on a 2-core CPU: ResNet-18, images resized to 56 and cropped to 48 (the paper's
+  256/224 ratio), 10 epochs, batch 32, and Table 1 runs two one-thread trainings at once from
+  a resize cache. The measurements behind these numbers are in benchmarks/bench_training.py and
+  the report of issue 6.
+- Both presets re-estimate BatchNorm statistics after training (train.bn_recalibration_batches,
+  train.py says why); set it to 0 for the paper's plain procedure.
+"""
+
+import dataclasses as dc
+import typing
+from pathlib import Path
+
+import yaml
+
+CONFIG_DIR = Path(__file__).parent / "configs"  # named files: `tiny` (tests), `paper` (ImageNet start)
+
+# The paper's rig (drake_grasp/scenario.py `_kinect_color`, `_kinect_depth`; models/table.sdf),
+# repeated here so training never imports pydrake.
+KINECT_COLOR_POSITION_M = (1.28, -0.05, 0.45)
+KINECT_DEPTH_POSITION_M = (1.28, -0.05 + 0.052, 0.45)
+KINECT_RPY_DEG = (-125.0, 0.0, 90.0)  # looking along -x, pitched 35 deg down
+
+
+@dc.dataclass
+class CameraGeometry:
+    """A pinhole camera in the world frame; image +x right, +y down, +z the optical axis."""
+
+    position_m: list = dc.field(default_factory=lambda: list(KINECT_COLOR_POSITION_M))
+    rpy_deg: list = dc.field(default_factory=lambda: list(KINECT_RPY_DEG))
+    fov_deg: list = dc.field(default_factory=lambda: [84.1, 53.8])  # horizontal, vertical
+
+
+@dc.dataclass
+class ImageSize:
+    resize: int = 256  # pixels: the (cropped) image is resized to resize x resize ...
+    crop: int = 224  # ... then a crop x crop window is taken (random in training, centred in eval)
+
+
+@dc.dataclass
+class DataConfig:
+    rgb: ImageSize = dc.field(default_factory=ImageSize)
+    gelsight: ImageSize = dc.field(default_factory=ImageSize)
+    depth: ImageSize = dc.field(default_factory=ImageSize)
+    # [top, left, bottom, right] pixels of the front images to keep; null: computed from the
+    # camera geometry as the table top's bounding box padded up by gripper_pad_m.
+    rgb_crop_box: typing.Optional[list] = None
+    depth_crop_box: typing.Optional[list] = None
+    rgb_camera: CameraGeometry = dc.field(default_factory=CameraGeometry)
+    depth_camera: CameraGeometry = dc.field(default_factory=lambda: CameraGeometry(
+        position_m=list(KINECT_DEPTH_POSITION_M), fov_deg=[70.6, 60.0]))
+    table_x_m: list = dc.field(default_factory=lambda: [0.25, 1.05])
+    table_y_m: list = dc.field(default_factory=lambda: [-0.6, 0.6])
+    gripper_pad_m: float = 0.25  # how far above the table top the crop reaches (the gripper at Tb)
+    num_workers: int = 2  # DataLoader worker processes (0: load in the training process)
+    # Write the cropped + resized frames once to memory-mapped files (training/cache.py) instead of
+    # decoding and resizing the full images every epoch. Worth it on few cores and small sizes.
+    resize_cache: bool = False
+
+
+@dc.dataclass
+class ModelConfig:
+    backbone: str = "resnet50"  # resnet18 | resnet34 | resnet50 (torchvision)
+    weights: str = "none"  # none (from scratch) | imagenet (torchvision's cache) | path to a .pth
+    head_hidden: int = 512  # the two-layer fusion head's hidden width
+    pose_hidden: int = 64  # the three-layer gripper-pose network's width
+
+
+@dc.dataclass
+class TrainConfig:
+    epochs: int = 20
+    batch_size: int = 32
+    lr: float = 1e-4  # Adam
+    lr_decay_at: float = 0.5  # fraction of training after which the rate drops ...
+    lr_decay_factor: float = 0.1  # ... by this factor
+    seed: int = 0  # model initialisation and augmentation; split k trains with seed + k
+    device: str = "auto"  # auto (cuda when present) | cpu | cuda
+    amp: bool = True  # bfloat16 autocast on CUDA; ignored on CPU
+    threads: int = 0  # torch threads in the training process (0: torch's default)
+    eval_every_epoch: bool = False  # test accuracy after every epoch (costs an evaluation each)
+    # After training, re-estimate BatchNorm statistics over this many training batches with the
+    # final weights (0: off, as the paper); see train.py.
+    bn_recalibration_batches: int = 100
+
+
+@dc.dataclass
+class EvalConfig:
+    splits: int = 3  # random object-wise train/test splits (the paper: three)
+    test_fraction: float = 0.2  # fraction of the objects held out for testing
+    seed: int = 0  # the splits' seed
+    svm_c: float = 1.0  # the indentation baseline's linear-SVM regularisation
+    # Table 1 training runs at a time, in separate processes sharing the cores. On 2 CPU cores two
+    # one-thread runs beat one two-thread run, and do not stall when another process takes a core.
+    jobs: int = 1
+
+
+@dc.dataclass
+class Config:
+    name: str = "gpu"
+    data: DataConfig = dc.field(default_factory=DataConfig)
+    model: ModelConfig = dc.field(default_factory=ModelConfig)
+    train: TrainConfig = dc.field(default_factory=TrainConfig)
+    evaluate: EvalConfig = dc.field(default_factory=EvalConfig)
+
+    def to_dict(self) -> dict:
+        return dc.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "Config":
+        return _merge(cls(), values, "")
+
+
+def gpu_preset() -> Config:
+    return Config(name="gpu", data=DataConfig(num_workers=8),
+                  model=ModelConfig(backbone="resnet50"), train=TrainConfig(batch_size=32))
+
+
+def cpu_preset() -> Config:
+    small = ImageSize(resize=56, crop=48)
+    return Config(
+        name="cpu",
+        data=DataConfig(rgb=small, gelsight=dc.replace(small), depth=dc.replace(small), num_workers=1,
+                        resize_cache=True),
+        model=ModelConfig(backbone="resnet18", head_hidden=256),
+        train=TrainConfig(epochs=10, batch_size=32),
+        evaluate=EvalConfig(jobs=2),
+    )
+
+
+PRESETS = {"cpu": cpu_preset, "gpu": gpu_preset}
+
+
+def _merge(target, values: dict, where: str):
+    """A copy of dataclass `target` with `values` (a nested dict) applied; unknown keys raise."""
+    if not isinstance(values, dict):
+        raise ValueError(f"config {where or 'file'}: expected a mapping, got {values!r}")
+    fields = {f.name: f for f in dc.fields(target)}
+    changes = {}
+    for key, value in values.items():
+        path = f"{where}.{key}" if where else key
+        if key not in fields:
+            raise ValueError(f"config: unknown key {path!r} (known: {', '.join(fields)})")
+        current = getattr(target, key)
+        if dc.is_dataclass(current):
+            changes[key] = _merge(current, value, path)
+        else:
+            changes[key] = _coerce(current, value, path)
+    return dc.replace(target, **changes)
+
+
+def _coerce(current, value, path):
+    if current is None or value is None or isinstance(current, list):
+        return value
+    if isinstance(current, bool):
+        if isinstance(value, str):
+            if value.lower() in ("true", "1", "yes"):
+                return True
+            if value.lower() in ("false", "0", "no"):
+                return False
+        if isinstance(value, bool):
+            return value
+        raise ValueError(f"config {path}: expected true/false, got {value!r}")
+    if isinstance(current, int) and isinstance(value, float) and not value.is_integer():
+        raise ValueError(f"config {path}: expected an integer, got {value!r}")
+    try:
+        return type(current)(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"config {path}: expected {type(current).__name__}, got {value!r}") from None
+
+
+def parse_override(text: str) -> dict:
+    """'train.epochs=2' -> {"train": {"epochs": 2}} (the value parsed as YAML)."""
+    if "=" not in text:
+        raise ValueError(f"--set expects key=value, got {text!r}")
+    key, raw = text.split("=", 1)
+    value = yaml.safe_load(raw)
+    for part in reversed(key.strip().split(".")):
+        value = {part: value}
+    return value
+
+
+def load_config(spec: str = "cpu", overrides=()) -> Config:
+    """A preset (cpu, gpu), a file of training/configs by name (tiny, paper) or a YAML file path,
+    then `overrides` ('section.key=value' strings)."""
+    if spec in PRESETS:
+        config = PRESETS[spec]()
+    else:
+        path = CONFIG_DIR / f"{spec}.yaml" if (CONFIG_DIR / f"{spec}.yaml").is_file() else Path(spec)
+        if not path.is_file():
+            raise FileNotFoundError(f"config {spec!r} is neither a preset ({', '.join(PRESETS)}), "
+                                    f"a file in {CONFIG_DIR} nor a YAML file")
+        values = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(values, dict):
+            raise ValueError(f"{path}: expected a YAML mapping")
+        preset = values.pop("preset", "gpu")
+        if preset not in PRESETS:
+            raise ValueError(f"{path}: unknown preset {preset!r} (known: {', '.join(PRESETS)})")
+        config = _merge(PRESETS[preset](), {"name": values.pop("name", path.stem), **values}, "")
+    for text in overrides:
+        config = _merge(config, parse_override(text), "")
+    validate(config)
+    return config
+
+
+def validate(config: Config) -> None:
+    for name in ("rgb", "gelsight", "depth"):
+        size = getattr(config.data, name)
+        if not 0 < size.crop <= size.resize:
+            raise ValueError(f"config data.{name}: need 0 < crop <= resize, got {size}")
+    if config.model.backbone not in ("resnet18", "resnet34", "resnet50"):
+        raise ValueError(f"config model.backbone: resnet18, resnet34 or resnet50, got {config.model.backbone!r}")
+    if config.train.epochs < 1 or config.train.batch_size < 1:
+        raise ValueError("config train: epochs and batch_size must be at least 1")
+    if config.train.device not in ("auto", "cpu", "cuda"):
+        raise ValueError(f"config train.device: auto, cpu or cuda, got {config.train.device!r}")
+    if not 0 < config.evaluate.test_fraction < 1 or config.evaluate.splits < 1:
+        raise ValueError("config evaluate: need 0 < test_fraction < 1 and splits >= 1")
+    for box_name in ("rgb_crop_box", "depth_crop_box"):
+        box = getattr(config.data, box_name)
+        if box is not None and (len(box) != 4 or box[0] >= box[2] or box[1] >= box[3]):
+            raise ValueError(f"config data.{box_name}: [top, left, bottom, right] with top < bottom, "
+                             f"left < right, got {box}")

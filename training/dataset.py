@@ -1,0 +1,153 @@
+"""A torch Dataset streaming trials from the HDF5 shards (drake_grasp.collection.schema).
+
+Nothing is loaded up front: each item reads only the keys its model needs, from a per-process
+h5py handle (schema.Dataset reopens files after fork), so DataLoader workers stream in parallel.
+Items are small uint8 / int16 arrays at the configured crop size; scaling to floats happens on
+the training device (models.py), which keeps worker-to-trainer traffic small.
+
+The sampler yields (position, epoch) pairs and the dataset seeds each item's augmentation from
+(seed, epoch, trial), so the random crops do not depend on the number of workers or their order.
+"""
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Sampler
+
+from drake_grasp.collection import schema
+from training import transforms
+
+# What each input of a model reads from a trial.
+MODALITY_KEYS = {
+    "rgb": ("rgb/ta", "rgb/tb"),
+    "depth": ("depth/ta", "depth/tb"),
+    "gelsight_left": ("gelsight_left/ta", "gelsight_left/tb"),
+    "gelsight_right": ("gelsight_right/ta", "gelsight_right/tb"),
+    "pose": ("gripper_pose_tb",),
+}
+
+
+def valid_trials(store: schema.Dataset) -> np.ndarray:
+    """Indices of the trials with a label (valid, label 0 or 1)."""
+    valid = store.column("valid").astype(bool) & (store.column("label") >= 0)
+    return np.flatnonzero(valid)
+
+
+class GraspDataset(torch.utils.data.Dataset):
+    """Items of `trials` (dataset indices) with the inputs in `modalities`.
+
+    An item is a dict: "rgb" (2, 3, S, S) uint8 [Ta, Tb]; "depth" (2, 1, S, S) float32 m;
+    "gelsight_left" / "gelsight_right" (3, S, S) int16, Tb - Ta; "pose" (7,) float32;
+    "label" () float32; "trial" () int64.
+    """
+
+    def __init__(self, directory, trials, modalities, data_config, *, train: bool, seed: int = 0, cache=None):
+        self.store = schema.Dataset(directory)
+        self.trials = np.asarray(trials, dtype=np.int64)
+        self.modalities = tuple(modalities)
+        unknown = set(self.modalities) - set(MODALITY_KEYS)
+        if unknown:
+            raise ValueError(f"unknown modalities {sorted(unknown)}")
+        self.config = data_config
+        self.train = train
+        self.seed = seed
+        self.cache = cache  # a training.cache.ResizedCache holding these trials, or None
+        self._boxes = {}  # modality -> crop box, computed from the first image's shape
+
+    def __len__(self) -> int:
+        return len(self.trials)
+
+    def size(self, modality: str):
+        return getattr(self.config, "gelsight" if modality.startswith("gelsight") else modality)
+
+    def _box(self, modality, image):
+        if modality not in self._boxes:
+            self._boxes[modality] = transforms.crop_box(self.config, modality, image.shape)
+        return self._boxes[modality]
+
+    def resized(self, trial: int) -> dict:
+        """Stage 1, deterministic: label, pose and per image modality its (2, S, S[, C]) [Ta, Tb]
+        frames cropped to the table box and resized to S = resize (not yet windowed)."""
+        if self.cache is not None:
+            return self.cache.read(trial, self.modalities)
+        keys = [key for modality in self.modalities for key in MODALITY_KEYS[modality]] + ["label"]
+        raw = self.store.read(trial, keys)
+        out = {"label": raw["label"]}
+        for modality in self.modalities:
+            if modality == "pose":
+                out["pose"] = raw["gripper_pose_tb"]
+                continue
+            frames = [raw[key] for key in MODALITY_KEYS[modality]]
+            box = self._box(modality, frames[0]) if modality in ("rgb", "depth") else None
+            out[modality] = np.stack([transforms.resize_image(f, box=box, size=self.size(modality).resize)
+                                      for f in frames])
+        return out
+
+    def __getitem__(self, item):
+        """Stage 2: the random (training) or centre (evaluation) window and flip, seeded by
+        (seed, epoch, trial); channels first; GelSight as Tb - Ta."""
+        position, epoch = item if isinstance(item, tuple) else (item, 0)
+        trial = int(self.trials[position])
+        resized = self.resized(trial)
+        rng = np.random.default_rng([self.seed, epoch, trial]) if self.train else None
+        out = {"label": np.float32(resized["label"]), "trial": np.int64(trial)}
+        for modality in self.modalities:
+            if modality == "pose":
+                out["pose"] = np.asarray(resized["pose"], np.float32)
+                continue
+            size = self.size(modality)
+            window = transforms.plan_window(size.resize, size.crop, rng)
+            ta, tb = (transforms.take_window(frame, crop=size.crop, window=window) for frame in resized[modality])
+            if modality.startswith("gelsight"):
+                out[modality] = transforms.to_chw(tb.astype(np.int16) - ta.astype(np.int16))  # (3, S, S)
+            else:
+                out[modality] = np.stack([transforms.to_chw(ta), transforms.to_chw(tb)])  # (2, C, S, S)
+        return out
+
+
+class EpochSampler(Sampler):
+    """Yields (position, epoch): a fresh permutation per epoch when shuffling (seeded by
+    (seed, epoch)); with `world_size` > 1, this rank's share of it (torch.distributed)."""
+
+    def __init__(self, length: int, *, shuffle: bool, seed: int = 0, rank: int = 0, world_size: int = 1):
+        self.length, self.shuffle, self.seed = length, shuffle, seed
+        self.rank, self.world_size = rank, world_size
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def _order(self) -> np.ndarray:
+        if not self.shuffle:
+            return np.arange(self.length)
+        return np.random.default_rng([self.seed, self.epoch]).permutation(self.length)
+
+    def __iter__(self):
+        order = self._order()
+        if self.world_size > 1:  # pad so every rank gets the same count, as DistributedSampler does
+            per_rank = -(-self.length // self.world_size)
+            order = np.resize(order, per_rank * self.world_size)[self.rank::self.world_size]
+        return iter([(int(position), self.epoch) for position in order])
+
+    def __len__(self) -> int:
+        return -(-self.length // self.world_size) if self.world_size > 1 else self.length
+
+
+def _worker_init(_):
+    # Each worker is one process on one core: no intra-op threads fighting the trainer.
+    torch.set_num_threads(1)
+    cv2_threads(1)
+
+
+def cv2_threads(n: int) -> None:
+    import cv2
+
+    cv2.setNumThreads(n)
+
+
+def make_loader(dataset: GraspDataset, *, batch_size: int, shuffle: bool, seed: int, num_workers: int,
+                pin_memory: bool = False, rank: int = 0, world_size: int = 1, drop_last: bool = False):
+    sampler = EpochSampler(len(dataset), shuffle=shuffle, seed=seed, rank=rank, world_size=world_size)
+    return DataLoader(dataset, batch_size=batch_size, sampler=sampler, num_workers=num_workers,
+                      persistent_workers=num_workers > 0, worker_init_fn=_worker_init if num_workers else None,
+                      pin_memory=pin_memory, drop_last=drop_last,
+                      prefetch_factor=4 if num_workers else None)

@@ -1,0 +1,133 @@
+"""The grasp-outcome networks of the paper's Table 1 (section 3 and 6.1).
+
+One torchvision ResNet per modality, shared within it: both RGB frames (Ta, Tb) go through the
+vision network, both GelSight differences (Tb - Ta) through the tactile network, both depth
+frames through the depth network. Each network's spatially pooled penultimate features are
+concatenated (with the gripper pose's three-layer MLP features for `vision_pose`) into a
+two-layer fully connected head whose single output is the success logit.
+
+Weights: from scratch by default (a deviation from the paper, which starts from ImageNet: this
+project cannot download weights). `weights: imagenet` loads torchvision's cached file and
+raises FileNotFoundError naming where it must be when it is absent; a path loads that file.
+"""
+
+import torch
+import torchvision
+from torch import nn
+
+# Table 1's networks -> the inputs each one reads.
+VARIANTS = {
+    "tactile_vision": ("rgb", "gelsight_left", "gelsight_right"),
+    "vision": ("rgb",),
+    "vision_pose": ("rgb", "pose"),
+    "depth": ("depth",),
+    "tactile": ("gelsight_left", "gelsight_right"),
+    "tactile_left": ("gelsight_left",),
+    "tactile_right": ("gelsight_right",),
+}
+IMAGENET_WEIGHTS = {
+    "resnet18": torchvision.models.ResNet18_Weights.IMAGENET1K_V1,
+    "resnet34": torchvision.models.ResNet34_Weights.IMAGENET1K_V1,
+    "resnet50": torchvision.models.ResNet50_Weights.IMAGENET1K_V1,
+}
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+DEPTH_MEAN_M, DEPTH_STD_M = 0.9, 0.3  # the table seen from the Kinect spans about 0.5-1.3 m
+POSE_DIM = 7
+
+
+def imagenet_weights_path(backbone: str):
+    """Where torchvision keeps the ImageNet weights of `backbone` (hub dir / checkpoints / file)."""
+    from pathlib import Path
+
+    url = IMAGENET_WEIGHTS[backbone].url
+    return Path(torch.hub.get_dir()) / "checkpoints" / url.rsplit("/", 1)[-1]
+
+
+def load_weights_file(weights: str, backbone: str) -> dict:
+    """The state dict named by `weights` ('imagenet' or a path); never downloads."""
+    from pathlib import Path
+
+    path = imagenet_weights_path(backbone) if weights == "imagenet" else Path(weights)
+    if not path.is_file():
+        where = f"torchvision's cache ({path})" if weights == "imagenet" else str(path)
+        raise FileNotFoundError(
+            f"ImageNet weights for {backbone} not found at {where}; nothing is downloaded at run time. "
+            f"Copy the file there (torchvision's {IMAGENET_WEIGHTS[backbone]}), give its path as "
+            f"model.weights, or train from scratch with model.weights=none")
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def backbone(name: str, weights: str = "none") -> tuple:
+    """(ResNet trunk returning pooled (B, D) features, D)."""
+    net = getattr(torchvision.models, name)(weights=None)
+    if weights != "none":
+        net.load_state_dict(load_weights_file(weights, name))
+    features = net.fc.in_features
+    net.fc = nn.Identity()
+    return net, features
+
+
+class PoseNet(nn.Module):
+    """The gripper pose (B, 7) through three fully connected layers -> (B, hidden)."""
+
+    def __init__(self, hidden: int):
+        super().__init__()
+        self.layers = nn.Sequential(nn.Linear(POSE_DIM, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                                    nn.Linear(hidden, hidden), nn.ReLU())
+
+    def forward(self, pose):
+        return self.layers(pose)
+
+
+class GraspNet(nn.Module):
+    """Success logit (B,) from a batch dict of the inputs in VARIANTS[variant] (dataset.py)."""
+
+    def __init__(self, variant: str, model_config):
+        super().__init__()
+        if variant not in VARIANTS:
+            raise ValueError(f"unknown model {variant!r} (known: {', '.join(VARIANTS)})")
+        self.variant = variant
+        self.modalities = VARIANTS[variant]
+        name, weights = model_config.backbone, model_config.weights
+        width = 0
+        if "rgb" in self.modalities:
+            self.vision, d = backbone(name, weights)
+            width += 2 * d  # Ta and Tb
+        if "depth" in self.modalities:
+            self.depth_net, d = backbone(name, weights)
+            width += 2 * d
+        self.sensors = [m for m in ("gelsight_left", "gelsight_right") if m in self.modalities]
+        if self.sensors:
+            self.tactile, d = backbone(name, weights)
+            width += len(self.sensors) * d
+        if "pose" in self.modalities:
+            self.pose_net = PoseNet(model_config.pose_hidden)
+            width += model_config.pose_hidden
+        self.head = nn.Sequential(nn.Linear(width, model_config.head_hidden), nn.ReLU(),
+                                  nn.Linear(model_config.head_hidden, 1))
+        self.register_buffer("rgb_mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("rgb_std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    @staticmethod
+    def _pair(net, frames):
+        """(B, 2, C, S, S) -> both frames through one shared net -> (B, 2 D)."""
+        b = frames.shape[0]
+        features = net(frames.flatten(0, 1))  # (2B, D)
+        return features.view(b, -1)  # (B, 2D): [Ta features, Tb features]
+
+    def forward(self, batch: dict):
+        features = []
+        if "rgb" in self.modalities:
+            rgb = batch["rgb"].float() / 255.0  # (B, 2, 3, S, S)
+            rgb = (rgb - self.rgb_mean.unsqueeze(1)) / self.rgb_std.unsqueeze(1)
+            features.append(self._pair(self.vision, rgb))
+        if "depth" in self.modalities:
+            depth = (batch["depth"].float() - DEPTH_MEAN_M) / DEPTH_STD_M  # (B, 2, 1, S, S)
+            features.append(self._pair(self.depth_net, depth.expand(-1, -1, 3, -1, -1)))  # tiled to 3 channels
+        if self.sensors:
+            gels = torch.stack([batch[s] for s in self.sensors], dim=1).float() / 255.0  # (B, n, 3, S, S)
+            features.append(self._pair(self.tactile, gels))  # (B, n D)
+        if "pose" in self.modalities:
+            features.append(self.pose_net(batch["pose"].float()))  # (B, pose_hidden)
+        return self.head(torch.cat(features, dim=1)).squeeze(1)  # (B,)

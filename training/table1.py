@@ -1,0 +1,187 @@
+"""The paper's Table 1: every network, the indentation SVM and chance, over object-wise splits.
+
+Writes into the output folder:
+    split-K/<variant>/{checkpoint.pt, metrics.json}   one training run per network and split
+    indentation_features.json                         the SVM's two features per valid trial
+    table1.json    per row: accuracy per split, mean, standard error; the splits' objects;
+                   the config; timings
+    table1.md      the table as in the paper (mean +- standard error, %)
+    table1.png     a bar plot with standard-error bars
+A finished run (its metrics.json has a test accuracy for the same config) is not trained again,
+so an interrupted table resumes where it stopped.
+"""
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_grasp.collection import schema
+from training import svm
+from training.dataset import valid_trials
+from training.evaluate import chance_accuracy, mean_and_stderr
+from training.splits import object_splits
+from training.train import METRICS, train
+
+ROWS = (  # (label in the paper, key)
+    ("Tactile + vision", "tactile_vision"),
+    ("Vision only", "vision"),
+    ("Vision + gripper pose", "vision_pose"),
+    ("Depth", "depth"),
+    ("Tactile (both)", "tactile"),
+    ("Tactile (GelSight L)", "tactile_left"),
+    ("Tactile (GelSight R)", "tactile_right"),
+    ("Indentation features", "indentation_svm"),
+    ("Chance", "chance"),
+)
+NETWORKS = tuple(key for _, key in ROWS[:7])
+
+
+def _finished(path: Path, config, split) -> dict | None:
+    """The metrics of a finished run with the same config and split, else None."""
+    if not path.is_file():
+        return None
+    metrics = json.loads(path.read_text())
+    if ("test_accuracy" in metrics and metrics.get("config_dict") == config.to_dict()
+            and metrics.get("split") == split.summary()):
+        return metrics
+    return None
+
+
+def _indentation(data_dir, trials, out_dir: Path, num_workers: int) -> np.ndarray:
+    path = out_dir / "indentation_features.json"
+    if path.is_file():
+        cached = json.loads(path.read_text())
+        if cached["trials"] == trials.tolist():
+            return np.array(cached["features"], np.float32)
+    features = svm.indentation_features(data_dir, trials, num_workers=num_workers)
+    path.write_text(json.dumps({"trials": trials.tolist(), "features": features.tolist()}))
+    return features
+
+
+def run_table1(*, data_dir, out_dir, config, networks=NETWORKS, progress: bool = True) -> dict:
+    """Trains and tests every row over config.evaluate.splits object-wise splits; returns table1.json."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    store = schema.Dataset(data_dir)
+    trials = valid_trials(store)
+    if len(trials) == 0:
+        raise ValueError(f"{data_dir}: no valid trials")
+    labels_all = store.column("label")
+    splits = object_splits(trials, store.column("object_id"), splits=config.evaluate.splits,
+                           test_fraction=config.evaluate.test_fraction, seed=config.evaluate.seed)
+    features = _indentation(data_dir, trials, out_dir, config.data.num_workers)
+    cache = None
+    if config.data.resize_cache:  # one cache of every valid trial, shared by all the runs
+        from training.cache import build_cache
+
+        cache = build_cache(data_dir, trials, config.data, out_dir / "resize_cache",
+                            num_workers=config.data.num_workers, progress=progress)
+    feature_of = dict(zip(trials.tolist(), features))
+    accuracies = {key: [] for _, key in ROWS if key in networks or key in ("indentation_svm", "chance")}
+    seconds = {key: 0.0 for key in accuracies}
+    jobs = []
+    for split in splits:
+        y_train, y_test = labels_all[split.train_trials], labels_all[split.test_trials]
+        accuracies["chance"].append(chance_accuracy(y_test))
+        svm_start = time.perf_counter()
+        model = svm.fit_svm(np.array([feature_of[t] for t in split.train_trials]), y_train,
+                            c=config.evaluate.svm_c, seed=config.evaluate.seed)
+        accuracies["indentation_svm"].append(
+            svm.svm_accuracy(model, np.array([feature_of[t] for t in split.test_trials]), y_test))
+        seconds["indentation_svm"] += time.perf_counter() - svm_start
+        for variant in networks:
+            run_dir = out_dir / f"split-{split.index}" / variant
+            if _finished(run_dir / METRICS, config, split) is None:
+                jobs.append(dict(data_dir=str(data_dir), variant=variant, out_dir=str(run_dir), config=config,
+                                 train_trials=split.train_trials, test_trials=split.test_trials,
+                                 seed=config.train.seed + split.index,
+                                 extra={"split": split.summary(), "config_dict": config.to_dict()}))
+    _run_jobs(jobs, config, cache_dir=out_dir / "resize_cache" if cache is not None else None, progress=progress)
+    for split in splits:
+        for variant in networks:
+            metrics = _finished(out_dir / f"split-{split.index}" / variant / METRICS, config, split)
+            accuracies[variant].append(metrics["test_accuracy"])
+            seconds[variant] += metrics["train_seconds"] + metrics.get("test_seconds", 0.0)
+    result = {"config": config.to_dict(), "data": str(data_dir), "valid_trials": len(trials),
+              "splits": [split.summary() for split in splits], "rows": [], "seconds": time.perf_counter() - start}
+    for label, key in ROWS:
+        if key not in accuracies:
+            continue
+        mean, stderr = mean_and_stderr(accuracies[key])
+        result["rows"].append({"method": label, "key": key, "accuracy_per_split": accuracies[key],
+                               "mean": mean, "stderr": stderr, "seconds": seconds[key]})
+    (out_dir / "table1.json").write_text(json.dumps(result, indent=1))
+    (out_dir / "table1.md").write_text(markdown(result))
+    plot(result, out_dir / "table1.png")
+    return result
+
+
+def _run_job(job: dict, cache_dir, progress: bool) -> str:
+    cache = None
+    if cache_dir is not None:
+        from training.cache import ResizedCache
+
+        cache = ResizedCache(cache_dir)
+    metrics = train(**job, cache=cache, progress=progress)
+    return f"{job['variant']} split {job['extra']['split']['split']}: test accuracy {metrics['test_accuracy']:.3f}"
+
+
+def _run_jobs(jobs: list, config, *, cache_dir, progress: bool) -> None:
+    """The training runs, one after another, or config.evaluate.jobs at a time in spawned
+    processes that share the cores (each with cores / jobs torch threads, loading in-process)."""
+    if config.evaluate.jobs <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            if progress:
+                print(f"training {job['variant']} (split {job['extra']['split']['split']}) on "
+                      f"{len(job['train_trials'])} trials", flush=True)
+            _run_job(job, cache_dir, progress)
+        return
+    import concurrent.futures
+    import dataclasses as dc
+    import multiprocessing
+    import os
+
+    threads = max(1, (os.cpu_count() or 1) // config.evaluate.jobs)
+    workers = 0 if cache_dir is not None else config.data.num_workers
+    for job in jobs:
+        job["config"] = dc.replace(job["config"], train=dc.replace(job["config"].train, threads=threads),
+                                   data=dc.replace(job["config"].data, num_workers=workers))
+    context = multiprocessing.get_context("spawn")  # never fork a process that has OpenMP threads
+    with concurrent.futures.ProcessPoolExecutor(config.evaluate.jobs, mp_context=context) as pool:
+        futures = [pool.submit(_run_job, job, cache_dir, False) for job in jobs]
+        for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
+            line = future.result()
+            if progress:
+                print(f"[{done}/{len(jobs)}] {line}", flush=True)
+
+
+def markdown(result: dict) -> str:
+    n = len(result["splits"])
+    lines = [f"Test accuracy over {n} object-wise split{'s' if n > 1 else ''} (mean +- standard error), "
+             f"{result['valid_trials']} valid trials, config `{result['config']['name']}`.", "",
+             "| Method | Test acc. (%) |", "|---|---|"]
+    for row in result["rows"]:
+        lines.append(f"| {row['method']} | {100 * row['mean']:.1f} +- {100 * row['stderr']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result["rows"]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.bar(range(len(rows)), [100 * r["mean"] for r in rows], yerr=[100 * r["stderr"] for r in rows],
+           capsize=4, color="tab:blue")
+    ax.set_xticks(range(len(rows)), [r["method"] for r in rows], rotation=30, ha="right")
+    ax.set_ylabel("test accuracy (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"Table 1 ({len(result['splits'])} object-wise splits, mean +- s.e.)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,238 @@
+"""Training as in the paper (section 3): Adam at 1e-4, ten times smaller after half the steps,
+a fixed number of epochs (20 in the paper; see config.py for the CPU preset), binary cross-entropy
+on the success logit.
+
+`train(...)` writes to its output folder:
+    checkpoint.pt   the weights, the full config, the variant, the seed and the training trials
+    metrics.json    per-epoch loss / running accuracy / samples per second, test accuracy if a
+                    test set was given, device and timings (rewritten after every epoch)
+
+After the last epoch the BatchNorm statistics are re-estimated with the final weights over up to
+train.bn_recalibration_batches training batches (0: off, as the paper). This is a deviation: on
+small datasets the running averages trail the weights and evaluation-mode predictions can
+collapse to one class (seen on 190-trial synthetic data: tactile test accuracy 36% -> 100%); at
+paper scale it costs about a third of an epoch and changes little.
+
+CUDA with bfloat16 autocast when a GPU is present (config train.device / train.amp), CPU
+otherwise. Launched by torchrun (WORLD_SIZE > 1) it trains with DistributedDataParallel, each
+rank on its share of every epoch; rank 0 evaluates and writes.
+"""
+
+import dataclasses as dc
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from drake_grasp.collection import schema
+from training.config import Config
+from training.dataset import GraspDataset, make_loader, valid_trials
+from training.evaluate import autocast, evaluate_trials, to_device
+from training.models import VARIANTS, GraspNet
+
+CHECKPOINT = "checkpoint.pt"
+METRICS = "metrics.json"
+
+
+def lr_at(step: int, total_steps: int, *, lr: float, decay_at: float = 0.5, factor: float = 0.1) -> float:
+    """The learning rate for optimiser step `step` of `total_steps`: `lr`, then `lr * factor`
+    from step decay_at * total_steps on."""
+    return lr * factor if step >= decay_at * total_steps else lr
+
+
+def select_device(name: str) -> torch.device:
+    if name == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("config train.device is cuda but no CUDA device is available")
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and "LOCAL_RANK" in os.environ:
+        return torch.device("cuda", int(os.environ["LOCAL_RANK"]))
+    return torch.device(name)
+
+
+def _distributed(device: torch.device) -> tuple:
+    """(rank, world size); starts the process group when launched by torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1 and not torch.distributed.is_initialized():
+        torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    return (torch.distributed.get_rank(), world) if world > 1 else (0, 1)
+
+
+def save_checkpoint(path, model, *, variant: str, config: Config, seed: int, train_trials, extra=None):
+    module = model.module if hasattr(model, "module") else model
+    torch.save({"format": 1, "variant": variant, "config": config.to_dict(), "seed": seed,
+                "model": module.state_dict(), "train_trials": np.asarray(train_trials).tolist(),
+                **(extra or {})}, path)
+
+
+def load_checkpoint(path, device="cpu") -> tuple:
+    """(model in eval mode on `device`, its Config, the checkpoint dict). Never needs the ImageNet
+    file the model may have started from: the saved weights replace them."""
+    checkpoint = torch.load(path, map_location=device, weights_only=False)
+    config = Config.from_dict(checkpoint["config"])
+    model = GraspNet(checkpoint["variant"], dc.replace(config.model, weights="none"))
+    model.load_state_dict(checkpoint["model"])
+    return model.to(device).eval(), config, checkpoint
+
+
+def train(*, data_dir, variant: str, out_dir, config: Config, train_trials=None, test_trials=None,
+          seed=None, progress: bool = True, extra: dict = None, cache=None) -> dict:
+    """Trains `variant` on `train_trials` (dataset indices; default every valid trial), tests on
+    `test_trials` if given, and returns the metrics it wrote to out_dir/metrics.json. `cache`: a
+    ResizedCache holding those trials; built in out_dir/resize_cache when the config asks for
+    one and none is given."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown model {variant!r} (known: {', '.join(VARIANTS)})")
+    threads = torch.get_num_threads()
+    if config.train.threads:
+        torch.set_num_threads(config.train.threads)
+    try:
+        return _train(data_dir=data_dir, variant=variant, out_dir=Path(out_dir), config=config,
+                      train_trials=train_trials, test_trials=test_trials,
+                      seed=config.train.seed if seed is None else seed, progress=progress, extra=extra, cache=cache)
+    finally:
+        torch.set_num_threads(threads)
+        if int(os.environ.get("WORLD_SIZE", "1")) > 1 and torch.distributed.is_initialized():
+            torch.distributed.destroy_process_group()
+
+
+def _train(*, data_dir, variant, out_dir, config, train_trials, test_trials, seed, progress, extra, cache):
+    device = select_device(config.train.device)
+    rank, world = _distributed(device)
+    if train_trials is None:
+        train_trials = valid_trials(schema.Dataset(data_dir))
+    train_trials = np.asarray(train_trials, np.int64)
+    if len(train_trials) == 0:
+        raise ValueError(f"{data_dir}: no valid trials to train on")
+
+    if cache is None and config.data.resize_cache:
+        from training.cache import build_cache
+
+        every = train_trials if test_trials is None else np.concatenate([train_trials, test_trials])
+        if rank == 0:
+            cache = build_cache(data_dir, every, config.data, out_dir / "resize_cache",
+                                num_workers=config.data.num_workers, progress=progress)
+        if world > 1:  # the other ranks open what rank 0 wrote
+            torch.distributed.barrier()
+            cache = build_cache(data_dir, every, config.data, out_dir / "resize_cache", progress=False)
+    dataset = GraspDataset(data_dir, train_trials, VARIANTS[variant], config.data, train=True, seed=seed,
+                           cache=cache)
+    batch_size = config.train.batch_size
+    loader = make_loader(dataset, batch_size=batch_size, shuffle=True, seed=seed,
+                         num_workers=config.data.num_workers, pin_memory=device.type == "cuda",
+                         rank=rank, world_size=world, drop_last=len(dataset) > batch_size * world)
+    torch.manual_seed(seed)  # model initialisation, from the recorded seed
+    model = GraspNet(variant, config.model).to(device)
+    if device.type == "cuda":
+        model = model.to(memory_format=torch.channels_last)
+    if world > 1:
+        model = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.train.lr)
+    total_steps = config.train.epochs * len(loader)
+
+    metrics = {"variant": variant, "seed": seed, "config": config.name, "device": str(device), "world_size": world,
+               "train_trials": len(train_trials), "test_trials": None if test_trials is None else len(test_trials),
+               "parameters": sum(p.numel() for p in model.parameters()), "epochs": [], **(extra or {})}
+    if rank == 0:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    start, step = time.perf_counter(), 0
+    for epoch in range(config.train.epochs):
+        loader.sampler.set_epoch(epoch)
+        bar = tqdm(loader, desc=f"{variant} epoch {epoch + 1}/{config.train.epochs}", leave=False,
+                   disable=not progress or rank != 0, unit="batch")
+        record, step = run_epoch(model, bar, optimizer, config.train, device, first_step=step,
+                                 total_steps=total_steps, progress=progress)
+        record = {"epoch": epoch + 1, **record, "samples": record["samples"] * world,
+                  "samples_per_s": record["samples_per_s"] * world}
+        if rank == 0 and config.train.eval_every_epoch and test_trials is not None and len(test_trials):
+            record["test_accuracy"] = evaluate_trials(_bare(model), variant, data_dir, test_trials, config,
+                                                      device, cache)["accuracy"]
+        metrics["epochs"].append(record)
+        if rank == 0:
+            _write_json(out_dir / METRICS, metrics)
+    if rank == 0 and config.train.bn_recalibration_batches:
+        loader.sampler.set_epoch(config.train.epochs)  # fresh augmentations, the whole training set
+        recalibrate_batchnorm(_bare(model), loader, device, config.train.bn_recalibration_batches, config.train.amp)
+    metrics["train_seconds"] = time.perf_counter() - start
+    if rank == 0:
+        if test_trials is not None and len(test_trials):
+            eval_start = time.perf_counter()
+            result = evaluate_trials(_bare(model), variant, data_dir, test_trials, config, device, cache)
+            metrics["test_accuracy"] = result["accuracy"]
+            metrics["test_seconds"] = time.perf_counter() - eval_start
+            metrics["test_predictions"] = {k: result[k] for k in ("trial_indices", "probabilities", "labels")}
+        save_checkpoint(out_dir / CHECKPOINT, model, variant=variant, config=config, seed=seed,
+                        train_trials=train_trials, extra={"epochs_done": config.train.epochs, **(extra or {})})
+        _write_json(out_dir / METRICS, metrics)
+    return metrics
+
+
+def run_epoch(model, batches, optimizer, train_config, device, *, first_step: int, total_steps: int,
+              progress: bool = False) -> tuple:
+    """One pass over `batches` (a loader, or a tqdm around one); returns (metrics, next step)."""
+    loss_fn = nn.BCEWithLogitsLoss()
+    model.train()
+    start, step = time.perf_counter(), first_step
+    loss_sum, correct, seen = 0.0, 0, 0
+    for batch in batches:
+        for group in optimizer.param_groups:
+            group["lr"] = lr_at(step, total_steps, lr=train_config.lr, decay_at=train_config.lr_decay_at,
+                                factor=train_config.lr_decay_factor)
+        batch = to_device(batch, device)
+        with autocast(device, train_config.amp):
+            logits = model(batch)  # (B,)
+            loss = loss_fn(logits.float(), batch["label"])
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        step += 1
+        n = len(batch["label"])
+        loss_sum += loss.detach() * n  # on the device: no synchronisation per step
+        correct += ((logits.detach() >= 0) == (batch["label"] >= 0.5)).sum()
+        seen += n
+        if progress and step % 10 == 0 and hasattr(batches, "set_postfix"):
+            batches.set_postfix(loss=f"{float(loss_sum) / seen:.3f}", acc=f"{int(correct) / seen:.3f}")
+    seconds = time.perf_counter() - start
+    return {"lr": optimizer.param_groups[0]["lr"], "loss": float(loss_sum) / max(seen, 1),
+            "train_accuracy_running": int(correct) / max(seen, 1), "samples": seen, "seconds": seconds,
+            "samples_per_s": seen / seconds if seconds else 0.0}, step
+
+
+@torch.no_grad()
+def recalibrate_batchnorm(model, loader, device, max_batches: int, amp: bool = False) -> None:
+    """Re-estimates every BatchNorm's running mean and variance with the final weights, as the
+    plain average over up to `max_batches` training batches ("precise BN"). The running averages
+    kept during training trail the weights: on small datasets (tens of steps) evaluation-mode
+    predictions can collapse to one class although training-mode ones are right."""
+    norms = [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
+    if not norms:
+        return
+    momenta = [m.momentum for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None  # cumulative average
+    was_training = model.training
+    model.train()
+    for count, batch in enumerate(loader):
+        if count == max_batches:
+            break
+        with autocast(device, amp):
+            model(to_device(batch, device))
+    for m, momentum in zip(norms, momenta):
+        m.momentum = momentum
+    model.train(was_training)
+
+
+def _bare(model):
+    return model.module if hasattr(model, "module") else model
+
+
+def _write_json(path: Path, values: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(values, indent=1))
+    os.replace(tmp, path)
