@@ -6,7 +6,6 @@ Each module in COMMAND_MODULES exposes `register(subparsers)`, which adds its pa
 
 import argparse
 import importlib
-import importlib.util
 import sys
 
 COMMAND_MODULES = [
@@ -15,6 +14,7 @@ COMMAND_MODULES = [
     "drake_grasp.commands.objects",
     "drake_grasp.commands.collect",
     "training.commands",
+    "drake_grasp.commands.evaluate",
 ]
 
 
@@ -25,8 +25,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
-        if importlib.util.find_spec(name) is None:  # TEMPORARY while subcommands are being written
-            continue
         importlib.import_module(name).register(subparsers)
     return parser
 

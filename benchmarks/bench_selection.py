@@ -1,0 +1,78 @@
+"""Benchmark: grasp selection on held-out objects: wall time, attempts per trial, where time goes.
+
+    python benchmarks/bench_selection.py --models RUN1,RUN2 [--objects heldout] [--trials-per-object 2]
+                                         [--workers 2] [--proposers random] [--json FILE]
+
+Runs the data-collection baseline and each model (default scenario: full image sizes, 2 s hold)
+on the same seeded plan in a fresh temporary folder, and prints per scheme: success, mean attempts
+per trial, wall time, worker seconds per trial and per closure, the share of it inside the model,
+and the projected wall time of the full paper-sized evaluation (12 objects x 10 trials) at this
+scheme's measured attempts per trial. The projection assumes the subset's mix of objects and
+attempts is representative; `--trials-per-object 10 --objects heldout` measures the real thing.
+"""
+
+import argparse
+import json
+import tempfile
+import time
+
+from drake_grasp.commands.collect import resolve_objects
+from drake_grasp.selection.runner import EvaluationPlan, Scheme, evaluate
+
+PAPER_TRIALS = 12 * 10
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--models", default="", help="comma-separated training runs (the baseline always runs)")
+    parser.add_argument("--objects", default="heldout")
+    parser.add_argument("--trials-per-object", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--proposers", default="random")
+    parser.add_argument("--threshold", type=float, default=0.9)
+    parser.add_argument("--max-attempts", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="keep the evaluation folders here (default: a temporary one)")
+    parser.add_argument("--json", default=None, help="also write the figures to this file")
+    args = parser.parse_args()
+    plan = EvaluationPlan(object_ids=resolve_objects(args.objects), trials_per_object=args.trials_per_object,
+                          seed=args.seed)
+    schemes = [Scheme("baseline", threshold=args.threshold, max_attempts=args.max_attempts)]
+    for model in filter(None, args.models.split(",")):
+        for proposer in args.proposers.split(","):
+            schemes.append(Scheme(model, proposer=proposer, threshold=args.threshold, max_attempts=args.max_attempts))
+    trials = len(plan.object_ids) * plan.trials_per_object
+    print(f"{trials} trials per scheme ({len(plan.object_ids)} objects x {plan.trials_per_object}), "
+          f"{args.workers} workers")
+    results, start = [], time.perf_counter()
+    with tempfile.TemporaryDirectory() as scratch:
+        root = args.out or scratch
+        for k, scheme in enumerate(schemes):
+            s = evaluate(plan, scheme, f"{root}/{k}-{scheme.name()}", workers=args.workers, progress=False,
+                         reuse=args.out is not None)
+            per_trial = s["worker_seconds"] / s["trials"]
+            projected = s["wall_seconds"] / s["trials"] * PAPER_TRIALS
+            results.append({"scheme": s["name"], "model": scheme.model, "success": s["total_success"],
+                            "mean_attempts": s["mean_attempts"], "max_attempts_used": s["max_attempts_used"],
+                            "gave_up": s["status_counts"]["gave_up"], "wall_seconds": s["wall_seconds"],
+                            "worker_seconds_per_trial": per_trial, "seconds_per_attempt": s["seconds_per_attempt"],
+                            "model_share": s["score_seconds"] / max(s["worker_seconds"], 1e-9),
+                            "projected_paper_wall_minutes": projected / 60})
+            r = results[-1]
+            print(f"{r['scheme']:>16s}: success {r['success']:.0%}, {r['mean_attempts']:.2f} attempts per trial "
+                  f"(max {r['max_attempts_used']}, {r['gave_up']} gave up); {r['wall_seconds']:.0f} s wall, "
+                  f"{per_trial:.1f} worker-s per trial, {r['seconds_per_attempt']:.1f} per closure "
+                  f"({r['model_share']:.1%} in the model); 12 x 10 trials: about "
+                  f"{r['projected_paper_wall_minutes']:.0f} min",
+                  flush=True)
+    total = sum(r["projected_paper_wall_minutes"] for r in results)
+    print(f"measured {time.perf_counter() - start:.0f} s in all; the paper's Table 2 with these schemes: "
+          f"about {total:.0f} min with {args.workers} workers")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"plan": plan.identity(), "workers": args.workers, "schemes": results,
+                       "projected_table2_minutes": total}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

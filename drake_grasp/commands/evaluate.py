@@ -1,0 +1,114 @@
+"""`drake-grasp evaluate` and `drake-grasp table2`: grasp selection with a trained model (issue 7).
+
+    drake-grasp evaluate --model RUN|baseline --objects heldout --trials-per-object 10 --out DIR
+                         [--workers K] [--proposer random|cem] [--threshold 0.9] [--max-attempts 50]
+                         [--seed 0] [--device cpu|cuda|auto] [--scenario FILE] [--meshcat] [--json]
+    drake-grasp table2 --models RUN1,RUN2,... --out DIR [--proposers random,cem] [same options]
+"""
+
+import json
+import os
+import sys
+
+
+def _common(parser):
+    parser.add_argument("--objects", default="heldout", help="heldout | train | comma-separated object ids")
+    parser.add_argument("--trials-per-object", type=int, default=10, help="trials per object (default 10, the paper's)")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--workers", type=int, default=os.cpu_count(), help="processes (default: one per core)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="placements and proposals; the same seed pairs schemes trial by trial (default 0)")
+    parser.add_argument("--threshold", type=float, default=0.9,
+                        help="lift when the predicted success is at least this (default 0.9, the paper's)")
+    parser.add_argument("--max-attempts", type=int, default=50,
+                        help="closures per trial before it counts as a failure (default 50)")
+    parser.add_argument("--device", default="cpu", help="where the model runs: cpu | cuda | auto (default cpu)")
+    parser.add_argument("--scenario", default=None, help="a scenario YAML to use instead of the defaults")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        "evaluate", help="grasp held-out objects with a trained model (or the baseline)",
+        description="The paper's grasp selection (Section 4): random proposals around the depth cylinder fit, "
+                    "each closed and scored by the model at Tb, lifted once the prediction reaches the threshold. "
+                    "Writes evaluation.json and trials.jsonl to --out.")
+    parser.add_argument("--model", required=True,
+                        help="a training run folder (drake-grasp train --out RUN), or baseline")
+    parser.add_argument("--proposer", default="random", choices=["random", "cem"],
+                        help="random search (the paper) or cross-entropy search scored by the model")
+    parser.add_argument("--meshcat", action="store_true", help="show the trials in Meshcat, in real time (one worker)")
+    parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    _common(parser)
+    parser.set_defaults(func=run_evaluate)
+
+    table = subparsers.add_parser(
+        "table2", help="reproduce Table 2: the baseline and models on held-out objects",
+        description="Runs the data-collection baseline and each model on the same seeded placements and writes "
+                    "table2.md, table2.json and table2.png to --out (each scheme's trials in a subfolder; "
+                    "finished schemes are reused).")
+    table.add_argument("--models", required=True, help="comma-separated training run folders")
+    table.add_argument("--proposers", default="random",
+                       help="comma-separated proposers run with every model: random, cem (default random)")
+    _common(table)
+    table.set_defaults(func=run_table2)
+
+
+def _plan(args):
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from drake_grasp.commands.collect import resolve_objects
+    from drake_grasp.scenario import Scenario, load_scenario
+    from drake_grasp.selection.runner import EvaluationPlan
+
+    if args.workers is not None and args.workers <= 0:
+        raise ValueError(f"--workers must be positive, got {args.workers}")
+    scenario_yaml = yaml_dump_typed(load_scenario(args.scenario), schema=Scenario) if args.scenario else ""
+    return EvaluationPlan(object_ids=resolve_objects(args.objects), trials_per_object=args.trials_per_object,
+                          seed=args.seed, scenario_yaml=scenario_yaml)
+
+
+def run_evaluate(args) -> int:
+    from drake_grasp.selection.runner import Scheme, evaluate
+
+    plan = _plan(args)
+    scheme = Scheme(args.model, proposer=args.proposer, threshold=args.threshold, max_attempts=args.max_attempts,
+                    device=args.device)
+    meshcat = None
+    if args.meshcat:
+        from pydrake.geometry import StartMeshcat
+
+        meshcat = StartMeshcat()
+        print(f"meshcat: {meshcat.web_url()}", file=sys.stderr)
+    summary = evaluate(plan, scheme, args.out, workers=args.workers or 1, progress=not args.no_progress,
+                       meshcat=meshcat)
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(f"{summary['name']}: success {summary['successes']}/{summary['trials']} ({summary['total_success']:.0%}), "
+          f"{summary['mean_attempts']:.2f} attempts per trial (median {summary['median_attempts']:.0f}, "
+          f"max {summary['max_attempts_used']}), {summary['status_counts']['gave_up']} gave up, "
+          f"{summary['wall_seconds']:.0f} s with {summary['workers']} workers")
+    for object_id, stats in summary["per_object"].items():
+        print(f"  {object_id:40s} success {stats['success_rate']:4.0%}  attempts {stats['mean_attempts']:.1f}")
+    return 0
+
+
+def run_table2(args) -> int:
+    from drake_grasp.selection.proposers import PROPOSERS
+    from drake_grasp.selection.table2 import run_table2 as run
+
+    plan = _plan(args)
+    models = [m.strip() for m in args.models.split(",") if m.strip()]
+    if not models:
+        raise ValueError("--models is empty")
+    proposers = tuple(p.strip() for p in args.proposers.split(",") if p.strip())
+    unknown = sorted(set(proposers) - set(PROPOSERS))
+    if unknown or not proposers:
+        raise ValueError(f"--proposers: unknown {unknown or 'none given'} (known: {', '.join(PROPOSERS)})")
+    result = run(models, plan, args.out, proposers=proposers, threshold=args.threshold,
+                 max_attempts=args.max_attempts, device=args.device, workers=args.workers or 1,
+                 progress=not args.no_progress)
+    print(open(os.path.join(args.out, "table2.md")).read(), end="")
+    print(f"{result['seconds'] / 60:.1f} min; wrote {args.out}/table2.md, table2.json, table2.png")
+    return 0

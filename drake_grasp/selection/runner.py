@@ -1,0 +1,283 @@
+"""A grasping scheme over objects x trials on a process pool: the paper's Section 6.2 protocol.
+
+A scheme is the data-collection baseline (`model="baseline"`) or a trained network (a RUN
+folder), with a proposer, a threshold and a cap on attempts. Trial t of object o is
+`EvalTrialSpec(o, t, seed)` for every scheme, so two schemes run with the same plan are paired
+trial by trial, whatever the number of workers (each trial resets the whole diagram).
+
+`evaluate` writes into its output folder:
+    trials.jsonl      one TrialOutcome per line (status, attempts, every score and theta, ...)
+    evaluation.json   the summary: per-object success, total success, attempts per trial, wall time
+A finished folder whose evaluation.json has the same plan and scheme is reused (`reuse=True`).
+"""
+
+import dataclasses as dc
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_grasp import __version__
+from drake_grasp.selection.proposers import PROPOSERS
+from drake_grasp.selection.selector import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, check_selection
+
+TRIALS = "trials.jsonl"
+SUMMARY = "evaluation.json"
+DEFAULT_CHUNK = 5  # trials of one object per task: a worker builds a station per task at most
+
+
+@dc.dataclass(frozen=True)
+class Scheme:
+    model: str = "baseline"  # "baseline" (lift the first proposal) or a training RUN folder / checkpoint
+    proposer: str = "random"  # random | cem
+    threshold: float = DEFAULT_THRESHOLD
+    max_attempts: int = DEFAULT_MAX_ATTEMPTS
+    device: str = "cpu"  # where the model runs: cpu | cuda | auto
+
+    def __post_init__(self):
+        check_selection(self.threshold, self.max_attempts)
+        if self.proposer not in PROPOSERS:
+            raise ValueError(f"--proposer must be one of {', '.join(PROPOSERS)}, got {self.proposer!r}")
+        if not self.is_baseline:
+            from training.train import CHECKPOINT
+
+            path = Path(self.model)
+            if not (path / CHECKPOINT).is_file() and not (path.is_file() and path.suffix == ".pt"):
+                raise FileNotFoundError(f"--model {self.model}: neither 'baseline' nor a training run folder "
+                                        f"holding {CHECKPOINT}")
+
+    @property
+    def is_baseline(self) -> bool:
+        return self.model == "baseline"
+
+    def variant(self) -> str:
+        """'baseline', or the network's Table 1 variant from its checkpoint."""
+        if self.is_baseline:
+            return "baseline"
+        import torch
+
+        from training.train import CHECKPOINT
+
+        path = Path(self.model)
+        checkpoint = torch.load(path / CHECKPOINT if path.is_dir() else path, map_location="cpu", weights_only=False)
+        return checkpoint["variant"]
+
+    def name(self, variant: str | None = None) -> str:
+        """A short label: baseline, or the variant (+cem with the cross-entropy proposer)."""
+        return scheme_label(variant or self.variant(), self.proposer)
+
+    def identity(self) -> dict:
+        """What makes two runs of the scheme the same: the checkpoint's bytes, not its path."""
+        values = dc.asdict(self)
+        values.pop("device")  # a GPU and a CPU give the same verdicts up to rounding
+        if not self.is_baseline:
+            from training.train import CHECKPOINT
+
+            path = Path(self.model)
+            path = path / CHECKPOINT if path.is_dir() else path
+            values["model"] = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        return values
+
+
+def scheme_label(variant: str, proposer: str) -> str:
+    return variant if variant == "baseline" or proposer == "random" else f"{variant}+{proposer}"
+
+
+@dc.dataclass(frozen=True)
+class EvaluationPlan:
+    object_ids: tuple
+    trials_per_object: int = 10
+    seed: int = 0
+    scenario_yaml: str = ""  # the scenario, as yaml_dump_typed wrote it ("" = defaults)
+    gel_generation: tuple = (0, 0)  # the gels the evaluation is run with (left, right)
+
+    def __post_init__(self):
+        if self.trials_per_object <= 0:
+            raise ValueError(f"--trials-per-object must be positive, got {self.trials_per_object}")
+        if not self.object_ids:
+            raise ValueError("no objects to evaluate on")
+
+    def specs(self, object_id: str):
+        from drake_grasp.selection.world import EvalTrialSpec
+
+        return [EvalTrialSpec(object_id, t, self.seed, tuple(self.gel_generation))
+                for t in range(self.trials_per_object)]
+
+    def identity(self) -> dict:
+        scenario_hash = hashlib.sha256(self.scenario_yaml.encode()).hexdigest()[:16]
+        return {"object_ids": list(self.object_ids), "trials_per_object": self.trials_per_object, "seed": self.seed,
+                "scenario_hash": scenario_hash, "gel_generation": list(self.gel_generation),
+                "software_version": __version__}
+
+
+def scenario_for(plan: EvaluationPlan, object_id: str):
+    from drake_grasp.scenario import load_scenario
+
+    scenario = load_scenario(data=plan.scenario_yaml) if plan.scenario_yaml else load_scenario()
+    scenario.object = dc.replace(scenario.object, catalog_id=object_id, file="")
+    return scenario
+
+
+# ---- worker side -------------------------------------------------------------------------
+
+_worker = {"key": None, "world": None, "scorers": {}, "threads": 1, "parent": None}
+
+
+def _init_worker(threads: int, parent_pid: int | None = None):
+    """threads: torch's (when the model loads) and OpenCV's threads in this process. One, as
+    training's data workers do: the simulation, the renderer and the model share the process."""
+    import cv2
+
+    _worker["threads"], _worker["parent"] = threads, parent_pid
+    cv2.setNumThreads(threads)
+
+
+def _scorer(scheme: Scheme):
+    if scheme.is_baseline:
+        return None
+    if scheme.model not in _worker["scorers"]:
+        from drake_grasp.selection.scorer import ModelScorer
+
+        _worker["scorers"][scheme.model] = ModelScorer.from_run(scheme.model, scheme.device, threads=_worker["threads"])
+    return _worker["scorers"][scheme.model]
+
+
+def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, meshcat=None):
+    from drake_grasp.selection.world import EvaluationWorld
+
+    key = (object_id, scheme, plan.scenario_yaml)
+    if _worker["key"] != key or meshcat is not None:
+        scorer = _scorer(scheme)
+        _worker["world"] = EvaluationWorld(scenario_for(plan, object_id), scorer=scorer,
+                                           proposer=scheme.proposer, threshold=scheme.threshold,
+                                           max_attempts=scheme.max_attempts, meshcat=meshcat,
+                                           scheme_name=scheme_label(scorer.variant if scorer else "baseline",
+                                                                    scheme.proposer))
+        _worker["key"] = key
+    return _worker["world"]
+
+
+def run_task(plan: EvaluationPlan, scheme: Scheme, object_id: str, trials, meshcat=None) -> list:
+    """The outcomes (as dicts) of `trials` of `object_id`."""
+    world = _world(plan, scheme, object_id, meshcat)
+    specs = plan.specs(object_id)
+    outcomes = []
+    for t in trials:
+        if _worker["parent"] is not None and os.getppid() != _worker["parent"]:
+            os._exit(1)  # the evaluation was killed: stop rather than simulate for nobody
+        outcomes.append(world.run(specs[t]).to_dict())
+    return outcomes
+
+
+def _run_task(args):
+    return run_task(*args)
+
+
+# ---- the parent --------------------------------------------------------------------------
+
+def tasks_for(plan: EvaluationPlan, scheme: Scheme, chunk: int = DEFAULT_CHUNK) -> list:
+    tasks = []
+    for object_id in plan.object_ids:
+        for first in range(0, plan.trials_per_object, chunk):
+            tasks.append((plan, scheme, object_id, list(range(first, min(plan.trials_per_object, first + chunk)))))
+    return tasks
+
+
+def evaluate(plan: EvaluationPlan, scheme: Scheme, out_dir, *, workers: int = 1, progress: bool = True,
+             meshcat=None, reuse: bool = True, chunk: int = DEFAULT_CHUNK) -> dict:
+    """Runs `scheme` over `plan` and returns the summary it writes to out_dir/evaluation.json."""
+    out_dir = Path(out_dir)
+    identity = {"plan": plan.identity(), "scheme": scheme.identity()}
+    if reuse and (out_dir / SUMMARY).is_file():
+        summary = json.loads((out_dir / SUMMARY).read_text())
+        if summary.get("identity") == identity:
+            return summary
+    if workers < 1:
+        raise ValueError(f"--workers must be positive, got {workers}")
+    if meshcat is not None:
+        workers = 1  # one visualiser, in this process
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = scheme.name()
+    tasks = tasks_for(plan, scheme, chunk)
+    total = len(plan.object_ids) * plan.trials_per_object
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="trial", desc=name, disable=not progress, smoothing=0.1)
+    start = time.perf_counter()
+    outcomes = []
+    try:
+        for chunk_outcomes in _run(tasks, workers, meshcat):
+            outcomes.extend(chunk_outcomes)
+            bar.update(len(chunk_outcomes))
+            bar.set_postfix(success=f"{np.mean([o['success'] for o in outcomes]):.0%}",
+                            attempts=f"{np.mean([o['attempts'] for o in outcomes]):.1f}")
+    finally:
+        bar.close()
+    wall = time.perf_counter() - start
+    order = {object_id: i for i, object_id in enumerate(plan.object_ids)}
+    outcomes.sort(key=lambda o: (order[o["object_id"]], o["trial"]))
+    summary = summarise(outcomes, plan)
+    summary.update(name=name, scheme=dc.asdict(scheme), identity=identity, workers=workers, wall_seconds=wall,
+                   worker_seconds=float(sum(o["wall_s"] for o in outcomes)),
+                   seconds_per_attempt=float(sum(o["wall_s"] for o in outcomes)) / max(1, summary["attempts_total"]))
+    with open(out_dir / TRIALS, "w") as f:
+        for outcome in outcomes:
+            f.write(json.dumps(outcome) + "\n")
+    _write_json(out_dir / SUMMARY, summary)
+    return summary
+
+
+def _run(tasks, workers: int, meshcat):
+    if workers == 1 or len(tasks) <= 1:
+        _init_worker(1)  # in this process too: one torch thread beside the simulation (scorer.py)
+        for task in tasks:
+            yield run_task(*task, meshcat=meshcat)
+        return
+    context = mp.get_context("spawn")  # no forked VTK/OpenGL, Drake or torch state in the workers
+    with context.Pool(workers, initializer=_init_worker, initargs=(1, os.getpid())) as pool:
+        yield from pool.imap_unordered(_run_task, tasks)
+
+
+def summarise(outcomes: list, plan: EvaluationPlan) -> dict:
+    """Per-object and total success, attempts per trial, and how the failures ended."""
+    per_object = {}
+    for object_id in plan.object_ids:
+        mine = [o for o in outcomes if o["object_id"] == object_id]
+        per_object[object_id] = {
+            "trials": len(mine), "successes": int(sum(o["success"] for o in mine)),
+            "success_rate": float(np.mean([o["success"] for o in mine])) if mine else None,
+            "mean_attempts": float(np.mean([o["attempts"] for o in mine])) if mine else None}
+    attempts = np.array([o["attempts"] for o in outcomes], float)
+    statuses = [o["status"] for o in outcomes]
+    return {
+        "per_object": per_object,
+        "trials": len(outcomes),
+        "successes": int(sum(o["success"] for o in outcomes)),
+        "total_success": float(np.mean([o["success"] for o in outcomes])) if outcomes else None,
+        "mean_attempts": float(attempts.mean()) if len(attempts) else None,
+        "median_attempts": float(np.median(attempts)) if len(attempts) else None,
+        "max_attempts_used": int(attempts.max()) if len(attempts) else None,
+        "attempts_total": int(attempts.sum()),
+        "status_counts": {s: statuses.count(s) for s in ("lifted", "gave_up", "failed", "error")},
+        "lifted_success_rate": _rate([o["success"] for o in outcomes if o["status"] == "lifted"]),
+        "score_seconds": float(sum(o["score_s"] for o in outcomes)),
+    }
+
+
+def _rate(values):
+    return float(np.mean(values)) if values else None
+
+
+def _write_json(path: Path, values: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(values, indent=1))
+    os.replace(tmp, path)
+
+
+def read_outcomes(out_dir) -> list:
+    with open(Path(out_dir) / TRIALS) as f:
+        return [json.loads(line) for line in f if line.strip()]

@@ -1,0 +1,156 @@
+"""The paper's Table 2: grasp success per held-out object for the baseline and the models.
+
+`run_table2` evaluates the data-collection baseline and each model (optionally also with the
+cross-entropy proposer) on one paired plan, each into out/<scheme>/, and writes:
+    table2.md     success per object (% of its trials) and in total, per scheme, plus attempts per
+                  trial, wall time, and each scheme against the baseline trial by trial
+    table2.json   the same numbers, the objects' ids, the plan and every scheme's summary
+    table2.png    per-object grouped bars, one colour per scheme
+"""
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_grasp.selection.runner import EvaluationPlan, Scheme, evaluate, read_outcomes
+
+LABELS = {  # the paper's row names; other Table 1 networks keep theirs
+    "baseline": "Data collection",
+    "vision": "Vision only",
+    "tactile_vision": "Tactile + vision",
+    "vision_pose": "Vision + gripper pose",
+    "depth": "Depth",
+    "tactile": "Tactile (both)",
+    "tactile_left": "Tactile (GelSight L)",
+    "tactile_right": "Tactile (GelSight R)",
+}
+
+
+def label(name: str) -> str:
+    variant, _, proposer = name.partition("+")
+    text = LABELS.get(variant, variant)
+    return f"{text} (CEM search)" if proposer == "cem" else text
+
+
+def paired(baseline: list, other: list) -> dict:
+    """Trial-by-trial comparison of two schemes on the same plan: counts of the four cases and the
+    exact two-sided McNemar (sign) test on the discordant trials."""
+    key = {(o["object_id"], o["trial"]): o["success"] for o in baseline}
+    both = only_other = only_baseline = neither = 0
+    for o in other:
+        b = key[(o["object_id"], o["trial"])]
+        if b and o["success"]:
+            both += 1
+        elif o["success"]:
+            only_other += 1
+        elif b:
+            only_baseline += 1
+        else:
+            neither += 1
+    n = only_other + only_baseline
+    k = min(only_other, only_baseline)
+    p = min(1.0, 2.0 * sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n) if n else 1.0
+    return {"both": both, "only_this": only_other, "only_baseline": only_baseline, "neither": neither,
+            "mcnemar_p": p}
+
+
+def run_table2(models, plan: EvaluationPlan, out_dir, *, proposers=("random",), threshold=0.9, max_attempts=50,
+               device="cpu", workers=1, progress=True) -> dict:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    schemes = [Scheme("baseline", threshold=threshold, max_attempts=max_attempts)]
+    for model in models:
+        for proposer in proposers:
+            schemes.append(Scheme(model, proposer=proposer, threshold=threshold, max_attempts=max_attempts,
+                                  device=device))
+    start = time.perf_counter()
+    rows, names, folders = [], [], []
+    for scheme in schemes:
+        name = scheme.name()
+        folder = name if name not in names else f"{name}-{len(names)}"  # two runs of one variant
+        names.append(name)
+        folders.append(folder)
+        summary = evaluate(plan, scheme, out_dir / folder, workers=workers, progress=progress)
+        rows.append(summary)
+    outcomes = [read_outcomes(out_dir / folder) for folder in folders]
+    for summary, mine in zip(rows[1:], outcomes[1:]):
+        summary["vs_baseline"] = paired(outcomes[0], mine)
+    for k, summary in enumerate(rows):  # each cross-entropy search against the same model's random search
+        if summary["scheme"]["proposer"] != "random":
+            for j, other in enumerate(rows):
+                if other["scheme"]["model"] == summary["scheme"]["model"] and other["scheme"]["proposer"] == "random":
+                    summary["vs_random"] = paired(outcomes[j], outcomes[k])
+    result = {"objects": list(plan.object_ids), "plan": plan.identity(), "threshold": threshold,
+              "max_attempts": max_attempts, "seconds": time.perf_counter() - start,
+              "rows": [{"scheme": folder, "label": label(s["name"]), "model": s["scheme"]["model"],
+                        "proposer": s["scheme"]["proposer"],
+                        "per_object": {o: s["per_object"][o]["success_rate"] for o in plan.object_ids},
+                        "total_success": s["total_success"], "mean_attempts": s["mean_attempts"],
+                        "median_attempts": s["median_attempts"], "max_attempts_used": s["max_attempts_used"],
+                        "status_counts": s["status_counts"], "wall_seconds": s["wall_seconds"],
+                        "vs_baseline": s.get("vs_baseline"), "vs_random": s.get("vs_random")}
+                       for folder, s in zip(folders, rows)]}
+    (out_dir / "table2.json").write_text(json.dumps(result, indent=1))
+    (out_dir / "table2.md").write_text(markdown(result))
+    plot(result, out_dir / "table2.png")
+    return result
+
+
+def _pct(value) -> str:
+    return "n/a" if value is None else f"{100 * value:.0f}%"
+
+
+def markdown(result: dict) -> str:
+    objects = result["objects"]
+    head = "| Grasping scheme | " + " | ".join(f"obj. {i + 1}" for i in range(len(objects))) + " | TOT |"
+    lines = [f"Grasping successes (% of {result['plan']['trials_per_object']} trials per object; threshold "
+             f"{result['threshold']}, at most {result['max_attempts']} attempts)", "", head,
+             "|" + "---|" * (len(objects) + 2)]
+    for row in result["rows"]:
+        cells = [_pct(row["per_object"][o]) for o in objects]
+        lines.append(f"| {row['label']} | " + " | ".join(cells) + f" | **{_pct(row['total_success'])}** |")
+    lines += ["", "| Grasping scheme | attempts per trial (mean / median / max) | gave up | wall time | "
+              "vs baseline, trial by trial (both / only this / only baseline / neither; McNemar p) |",
+              "|---|---|---|---|---|"]
+    for row in result["rows"]:
+        versus = row["vs_baseline"]
+        paired_text = (f"{versus['both']} / {versus['only_this']} / {versus['only_baseline']} / {versus['neither']}; "
+                       f"p = {versus['mcnemar_p']:.3f}" if versus else "")
+        lines.append(f"| {row['label']} | {row['mean_attempts']:.2f} / {row['median_attempts']:.0f} / "
+                     f"{row['max_attempts_used']} | {row['status_counts']['gave_up']} | "
+                     f"{row['wall_seconds'] / 60:.1f} min | {paired_text} |")
+    searches = [row for row in result["rows"] if row.get("vs_random")]
+    if searches:
+        lines += ["", "Cross-entropy search against random search with the same model, trial by trial "
+                  "(both / only CEM / only random / neither; McNemar p):", ""]
+        for row in searches:
+            v = row["vs_random"]
+            lines.append(f"- {row['label']}: {v['both']} / {v['only_this']} / {v['only_baseline']} / {v['neither']}; "
+                         f"p = {v['mcnemar_p']:.3f}")
+    lines += ["", "Objects: " + "; ".join(f"{i + 1}. {o}" for i, o in enumerate(objects)), ""]
+    return "\n".join(lines)
+
+
+def plot(result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    objects, rows = result["objects"], result["rows"]
+    x = np.arange(len(objects) + 1)
+    width = 0.8 / max(1, len(rows))
+    fig, ax = plt.subplots(figsize=(max(8, 0.9 * len(x)), 3.6))
+    for k, row in enumerate(rows):
+        values = [100 * (row["per_object"][o] or 0.0) for o in objects] + [100 * (row["total_success"] or 0.0)]
+        ax.bar(x - 0.4 + (k + 0.5) * width, values, width, label=row["label"])
+    ax.set_xticks(x, [f"obj. {i + 1}" for i in range(len(objects))] + ["TOT"])
+    ax.set_ylabel("grasp success (%)")
+    ax.set_ylim(0, 105)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

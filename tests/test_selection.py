@@ -1,0 +1,305 @@
+"""Grasp selection (issue 7): the selector's loop, its cap and threshold, determinism and pairing,
+the model in the loop on a tiny trained network, the evaluation runner and its commands."""
+
+import argparse
+import dataclasses as dc
+import json
+
+import numpy as np
+import pytest
+# Loaded before any simulation renders: importing torchvision (which loads triton's LLVM) after
+# the renderer has loaded its own crashes the process (seen with drake 1.51.1 / torch 2.14.1).
+import torchvision  # noqa: F401
+
+from drake_grasp.collection.perception import CylinderFit
+from drake_grasp.motion import REST_POSITIONS
+from drake_grasp.objects import catalog
+from drake_grasp.scenario import load_scenario
+from drake_grasp.selection.proposers import CrossEntropyProposer, RandomProposer, elite_gaussian, theta_bounds
+from drake_grasp.selection.selector import Mode
+from drake_grasp.selection.world import EvalTrialSpec, EvaluationWorld
+
+# Small images and a short hold keep one closure to about a second (as in test_collection.py).
+FAST_SCENARIO = """
+kinect_color: {width: 64, height: 36}
+kinect_depth: {width: 64, height: 53}
+gelsight: {height_px: 48, width_px: 64}
+procedure: {hold_s: 0.3}
+"""
+
+
+def _rigid_object() -> str:
+    return next(info.id for info in catalog() if info.split == "heldout" and not info.compliant and info.fits_gripper)
+
+
+def _scenario():
+    scenario = load_scenario(data=FAST_SCENARIO)
+    scenario.object = dc.replace(scenario.object, catalog_id=_rigid_object(), file="")
+    return scenario
+
+
+class ScriptedScorer:
+    """A stand-in model: the k-th closure of a trial gets scores[k] (the last one repeated)."""
+
+    modalities = ("rgb", "gelsight_left", "gelsight_right")
+    variant = "scripted"
+
+    def __init__(self, scores):
+        self.scores, self.calls, self.shapes = list(scores), 0, []
+
+    def score(self, ta, tb, pose):
+        self.shapes.append({key: (ta[key].shape, tb[key].shape) for key in ta})
+        value = self.scores[min(self.calls, len(self.scores) - 1)]
+        self.calls += 1
+        return value
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _restore_torch_threads():
+    """The model in the loop sets torch to one thread for the process; give later tests theirs back."""
+    import torch
+
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def baseline_world():
+    return EvaluationWorld(_scenario())
+
+
+@pytest.fixture(scope="module")
+def scripted():
+    scorer = ScriptedScorer([0.0])
+    return scorer, EvaluationWorld(_scenario(), scorer=scorer, max_attempts=3)
+
+
+def _run(world, scorer, scores, spec, threshold=0.9, max_attempts=3):
+    scorer.scores, scorer.calls = list(scores), 0
+    world.threshold, world.max_attempts = threshold, max_attempts
+    return world.run(spec)
+
+
+# ---- the loop ---------------------------------------------------------------------------------
+
+def test_baseline_lifts_its_first_proposal(baseline_world):
+    spec = EvalTrialSpec(_rigid_object(), 0, seed=5)
+    outcome = baseline_world.run(spec)
+    assert outcome.status == "lifted" and outcome.attempts == 1 and outcome.scores == [None]
+    state = baseline_world.selector.state(baseline_world._selector_context())
+    assert state.mode == Mode.DONE
+    # The lifted grasp is proposal 0 of the trial's stream: the data-collection draw.
+    planner = baseline_world.selector._planner
+    expected = planner.draw_theta(state.fit, baseline_world.selector.proposal_rng(
+        baseline_world._selector_context(), 0))
+    np.testing.assert_allclose(outcome.thetas[0], expected)
+    assert outcome.lift_height_m == outcome.lift_height_m  # measured (not NaN)
+
+
+def test_a_model_that_rejects_everything_ends_at_the_cap(scripted):
+    scorer, world = scripted
+    outcome = _run(world, scorer, [0.0], EvalTrialSpec(_rigid_object(), 1, seed=5), max_attempts=3)
+    assert outcome.status == "gave_up" and not outcome.success
+    assert outcome.attempts == 3 and outcome.scores == [0.0, 0.0, 0.0]
+    assert len({tuple(t) for t in outcome.thetas}) == 3  # a fresh proposal each time
+    # The model saw Ta and Tb of the modalities it reads, at the rendered sizes.
+    assert scorer.shapes[0]["rgb"] == ((36, 64, 3), (36, 64, 3))
+    assert scorer.shapes[0]["gelsight_left"] == ((48, 64, 3), (48, 64, 3))
+
+
+def test_the_threshold_is_honoured(scripted):
+    scorer, world = scripted
+    spec = EvalTrialSpec(_rigid_object(), 2, seed=5)
+    strict = _run(world, scorer, [0.5, 0.95], spec, threshold=0.9, max_attempts=5)
+    assert strict.status == "lifted" and strict.attempts == 2 and strict.scores == [0.5, 0.95]
+    lenient = _run(world, scorer, [0.5, 0.95], spec, threshold=0.5, max_attempts=5)  # "at least" the threshold
+    assert lenient.status == "lifted" and lenient.attempts == 1
+    # Same trial, same stream: the two schemes' first proposals coincide, so trials are paired.
+    np.testing.assert_array_equal(strict.thetas[0], lenient.thetas[0])
+    assert strict.placement == lenient.placement
+
+
+def test_the_same_seed_gives_the_same_trial(scripted, baseline_world):
+    scorer, world = scripted
+    spec = EvalTrialSpec(_rigid_object(), 3, seed=8)
+    first = _run(world, scorer, [0.2, 0.95], spec, max_attempts=4)
+    _run(world, scorer, [0.0], EvalTrialSpec(_rigid_object(), 4, seed=8), max_attempts=1)  # anything in between
+    again = _run(world, scorer, [0.2, 0.95], spec, max_attempts=4)
+    for key in ("status", "success", "attempts", "scores", "thetas", "lift_height_m", "placement", "sim_s"):
+        assert getattr(first, key) == getattr(again, key), key
+    # Another scheme on the same spec meets the object in the same pose, with the same first proposal.
+    baseline = baseline_world.run(spec)
+    assert baseline.placement == first.placement
+    np.testing.assert_array_equal(baseline.thetas[0], first.thetas[0])
+    assert EvalTrialSpec(_rigid_object(), 3, seed=9).placement() != spec.placement()
+
+
+def test_the_selector_system_holds_rest_until_its_first_update(baseline_world):
+    selector = baseline_world.selector
+    context = selector.CreateDefaultContext()
+    selector.GetInputPort("wsg_state").FixValue(context, [0.1, 0.0])
+    selector.GetInputPort("wsg_force").FixValue(context, [0.0])
+    np.testing.assert_array_equal(selector.GetOutputPort("arm_position").Eval(context), REST_POSITIONS)
+    assert selector.GetOutputPort("wsg_position").Eval(context)[0] == pytest.approx(0.10)
+    assert selector.selection(context) == (0.9, 50)
+    with pytest.raises(ValueError, match="threshold"):
+        selector.set_selection(context, 1.5, 3)
+
+
+# ---- proposers --------------------------------------------------------------------------------
+
+class _Prior:
+    def draw_theta(self, fit, rng):
+        return np.array([fit.x, fit.y, 0.03, rng.uniform(0, np.pi), rng.uniform(5, 35)])
+
+
+def test_cross_entropy_search_concentrates_on_the_best_scored_grasps():
+    fit = CylinderFit(x=0.55, y=0.0, radius=0.03, top_z=0.08, n_points=100)
+    proposer = CrossEntropyProposer(_Prior())
+    good = np.array([0.56, 0.01, 0.05, 0.2, 30.0])
+    history = [(good + [0, 0, 0, 0, d], 0.8 - 0.01 * d) for d in range(3)]
+    history += [(np.array([0.54, -0.02, 0.02, 2.0, 6.0]), 0.05)] * 3
+    draws = np.stack([proposer.propose(fit, history, np.random.default_rng([1, k])) for k in range(200)])
+    low, high = theta_bounds(fit)
+    assert np.all(draws >= low - 1e-12) and np.all(draws <= high + 1e-12)
+    near = np.mean(np.abs(draws[:, 4] - 31.0) < 6.0)
+    assert near > 0.7  # mostly around the elite's force; the rest are exploration draws
+    # Before it has enough scored attempts it is the prior, draw for draw.
+    rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
+    rng_b.random()  # the exploration coin
+    np.testing.assert_array_equal(proposer.propose(fit, history[:2], rng_a), _Prior().draw_theta(fit, rng_b))
+    assert RandomProposer(_Prior()).propose(fit, history, np.random.default_rng(0)).shape == (5,)
+
+
+def test_elite_gaussian_averages_phi_on_the_half_turn_circle():
+    scored = [(np.array([0, 0, 0, 0.05, 10.0]), 1.0), (np.array([0, 0, 0, np.pi - 0.05, 12.0]), 0.9)]
+    mean, std = elite_gaussian(scored, 2, np.zeros(5))
+    assert min(mean[3], np.pi - mean[3]) < 1e-9 and std[3] == pytest.approx(0.05, rel=1e-2)
+    assert mean[4] == pytest.approx(11.0)
+
+
+# ---- the real model path ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from training.config import load_config
+    from training.synthetic import write_synthetic_dataset
+    from training.train import train
+
+    data = write_synthetic_dataset(tmp_path_factory.mktemp("data"), trials=16, objects=4, seed=2,
+                                   rgb_shape=(36, 64), depth_shape=(53, 64), gelsight_shape=(48, 64))
+    run = tmp_path_factory.mktemp("run")
+    train(data_dir=data, variant="tactile_vision", out_dir=run, config=load_config("tiny", ["train.epochs=1"]),
+          progress=False)
+    return data, run
+
+
+def test_model_inputs_are_the_training_evaluation_inputs(tiny_run):
+    from drake_grasp.collection import schema
+    from drake_grasp.selection.scorer import ModelScorer, model_inputs
+    from training.dataset import GraspDataset, valid_trials
+    from training.models import VARIANTS
+
+    data, run = tiny_run
+    scorer = ModelScorer.from_run(run, "cpu")
+    store = schema.Dataset(data)
+    trial = int(valid_trials(store)[0])
+    keys = ["rgb/ta", "rgb/tb", "depth/ta", "depth/tb", "gelsight_left/ta", "gelsight_left/tb",
+            "gelsight_right/ta", "gelsight_right/tb", "gripper_pose_tb"]
+    raw = store.read(trial, keys)
+    modalities = VARIANTS["vision_pose"] + ("depth", "gelsight_left", "gelsight_right")
+    ta = {m: raw[f"{m}/ta"] for m in ("rgb", "depth", "gelsight_left", "gelsight_right")}
+    tb = {m: raw[f"{m}/tb"] for m in ta}
+    mine = model_inputs(modalities, scorer.config.data, ta, tb, raw["gripper_pose_tb"])
+    item = GraspDataset(data, [trial], modalities, scorer.config.data, train=False)[0]
+    for key in modalities:
+        np.testing.assert_array_equal(mine[key], item[key], err_msg=key)
+        assert mine[key].dtype == item[key].dtype
+    probability = scorer.score(ta, tb)
+    assert 0.0 <= probability <= 1.0 and scorer.calls == 1
+
+
+def test_the_real_model_runs_in_the_loop(tiny_run, tmp_path):
+    from drake_grasp.selection.runner import EvaluationPlan, Scheme, evaluate, read_outcomes
+
+    _, run = tiny_run
+    plan = EvaluationPlan(object_ids=(_rigid_object(),), trials_per_object=1, seed=5, scenario_yaml=FAST_SCENARIO)
+    summary = evaluate(plan, Scheme(str(run), threshold=0.0, max_attempts=2), tmp_path, workers=1, progress=False)
+    assert summary["trials"] == 1 and summary["mean_attempts"] == 1.0  # threshold 0 accepts the first closure
+    outcome = read_outcomes(tmp_path)[0]
+    assert outcome["status"] == "lifted" and 0.0 <= outcome["scores"][0] <= 1.0 and outcome["score_s"] > 0
+    assert summary["name"] == "tactile_vision"
+    assert set(summary) >= {"per_object", "total_success", "mean_attempts", "wall_seconds"}
+    # A finished folder with the same plan and scheme is reused, not simulated again.
+    assert evaluate(plan, Scheme(str(run), threshold=0.0, max_attempts=2), tmp_path, progress=False) == summary
+
+
+def test_two_workers_give_the_same_trials_as_one(tmp_path):
+    from drake_grasp.selection.runner import EvaluationPlan, Scheme, evaluate, read_outcomes
+
+    plan = EvaluationPlan(object_ids=(_rigid_object(),), trials_per_object=2, seed=6, scenario_yaml=FAST_SCENARIO)
+    evaluate(plan, Scheme("baseline"), tmp_path / "one", workers=1, progress=False, chunk=1)
+    evaluate(plan, Scheme("baseline"), tmp_path / "two", workers=2, progress=False, chunk=1)
+    one, two = read_outcomes(tmp_path / "one"), read_outcomes(tmp_path / "two")
+    for a, b in zip(one, two, strict=True):
+        for key in ("trial", "status", "success", "thetas", "lift_height_m", "placement", "sim_s"):
+            assert a[key] == b[key], key
+
+
+# ---- commands ---------------------------------------------------------------------------------
+
+def _parser():
+    from drake_grasp.commands import evaluate
+
+    parser = argparse.ArgumentParser(prog="drake-grasp")
+    evaluate.register(parser.add_subparsers(dest="command", required=True))
+    return parser
+
+
+def test_evaluate_command_prints_one_json_object(tmp_path, capsys):
+    scenario = tmp_path / "fast.yaml"
+    scenario.write_text(FAST_SCENARIO)
+    args = _parser().parse_args(["evaluate", "--model", "baseline", "--objects", _rigid_object(),
+                                 "--trials-per-object", "1", "--out", str(tmp_path / "out"), "--workers", "1",
+                                 "--scenario", str(scenario), "--json", "--no-progress", "--seed", "5"])
+    assert args.func(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["mean_attempts"] == 1.0 and summary["per_object"][_rigid_object()]["trials"] == 1
+    assert summary["wall_seconds"] > 0
+
+
+def test_commands_reject_bad_input(tmp_path):
+    parser = _parser()
+    base = ["--objects", _rigid_object(), "--out", str(tmp_path)]
+    args = parser.parse_args(["evaluate", "--model", str(tmp_path / "nothing"), *base])
+    with pytest.raises(FileNotFoundError, match="checkpoint.pt"):
+        args.func(args)
+    args = parser.parse_args(["evaluate", "--model", "baseline", "--threshold", "2", *base])
+    with pytest.raises(ValueError, match="threshold"):
+        args.func(args)
+    args = parser.parse_args(["table2", "--models", "baseline", "--proposers", "annealing", *base])
+    with pytest.raises(ValueError, match="proposers"):
+        args.func(args)
+    args = parser.parse_args(["evaluate", "--model", "baseline", "--objects", "no-such-object", "--out", str(tmp_path)])
+    with pytest.raises(ValueError):
+        args.func(args)
+
+
+def test_table2_markdown_and_pairing():
+    from drake_grasp.selection.table2 import markdown, paired
+
+    base = [{"object_id": "a", "trial": t, "success": s} for t, s in enumerate([1, 0, 0, 1])]
+    model = [{"object_id": "a", "trial": t, "success": s} for t, s in enumerate([1, 1, 1, 0])]
+    versus = paired(base, model)
+    assert (versus["both"], versus["only_this"], versus["only_baseline"], versus["neither"]) == (1, 2, 1, 0)
+    assert versus["mcnemar_p"] == pytest.approx(1.0)
+    rows = [{"label": "Data collection", "per_object": {"a": 0.5}, "total_success": 0.5, "mean_attempts": 1.0,
+             "median_attempts": 1.0, "max_attempts_used": 1, "status_counts": {"gave_up": 0}, "wall_seconds": 60,
+             "vs_baseline": None},
+            {"label": "Tactile + vision", "per_object": {"a": 0.75}, "total_success": 0.75, "mean_attempts": 2.5,
+             "median_attempts": 2.0, "max_attempts_used": 6, "status_counts": {"gave_up": 1}, "wall_seconds": 120,
+             "vs_baseline": versus}]
+    text = markdown({"objects": ["a"], "plan": {"trials_per_object": 4}, "threshold": 0.9, "max_attempts": 50,
+                     "rows": rows})
+    assert "| Tactile + vision | 75% | **75%** |" in text and "2.50 / 2 / 6" in text and "1. a" in text
