@@ -62,6 +62,17 @@ class Mode(enum.IntEnum):
     FAILED = 7  # planning failed (e.g. IK); the reason is in the state
 
 
+def fingers_stopped_since(gap_rate: float, force: float, state, t: float):
+    """When the closing fingers came to rest on the object at the full force (None: not yet).
+
+    `state` is a controller state with `plan.force_n`, `mode_start_s` (the CLOSE start) and
+    `stopped_since_s` (this function's previous answer)."""
+    at_rest = abs(gap_rate) < STOPPED_GAP_RATE_M_PER_S and force >= 0.95 * state.plan.force_n
+    if not at_rest or t - state.mode_start_s < 0.05:
+        return None
+    return state.stopped_since_s if state.stopped_since_s is not None else t
+
+
 @dc.dataclass(frozen=True)
 class GraspPlan:
     """Joint-space waypoints and gripper settings for one grasp."""
@@ -187,13 +198,8 @@ class GraspSequencer(LeafSystem):
         return Mode.APPROACH
 
     def _stopped_since(self, context, state: SequencerState, t: float):
-        """When the fingers came to rest on the object at the full force (None: not yet)."""
-        _, gap_rate = self._wsg_state_port.Eval(context)
-        force = self._wsg_force_port.Eval(context)[0]
-        at_rest = abs(gap_rate) < STOPPED_GAP_RATE_M_PER_S and force >= 0.95 * state.plan.force_n
-        if not at_rest or t - state.mode_start_s < 0.05:
-            return None
-        return state.stopped_since_s if state.stopped_since_s is not None else t
+        return fingers_stopped_since(self._wsg_state_port.Eval(context)[1], self._wsg_force_port.Eval(context)[0],
+                                     state, t)
 
     def _commanded_gap(self, state: SequencerState, t: float) -> float:
         """Open until CLOSE; then a ramp at the closing speed to past fully shut, held there

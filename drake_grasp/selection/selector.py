@@ -40,7 +40,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from drake_grasp.controllers import (ARRIVAL_DWELL_S, CLOSING_SPEED_M_PER_S, GRIP_TARGET_GAP_M, OPEN_FORCE_LIMIT_N,
-                                     REST_DWELL_S, SETTLE_S, STOPPED_GAP_RATE_M_PER_S, UPDATE_PERIOD_S, GraspPlan)
+                                     REST_DWELL_S, SETTLE_S, UPDATE_PERIOD_S, GraspPlan,
+                                     fingers_stopped_since)
 from drake_grasp.motion import REST_POSITIONS, WSG_OPEN_GAP_M, joint_trajectory
 
 DEFAULT_THRESHOLD = 0.9  # the paper's
@@ -305,13 +306,8 @@ class GraspSelector(LeafSystem):
         return np.r_[X_WG.translation(), q.w(), q.x(), q.y(), q.z()]
 
     def _stopped_since(self, context, state: SelectionState, t: float):
-        """When the fingers came to rest on the object at the full force (None: not yet)."""
-        _, gap_rate = self._wsg_state_port.Eval(context)
-        force = self._wsg_force_port.Eval(context)[0]
-        at_rest = abs(gap_rate) < STOPPED_GAP_RATE_M_PER_S and force >= 0.95 * state.plan.force_n
-        if not at_rest or t - state.mode_start_s < 0.05:
-            return None
-        return state.stopped_since_s if state.stopped_since_s is not None else t
+        return fingers_stopped_since(self._wsg_state_port.Eval(context)[1], self._wsg_force_port.Eval(context)[0],
+                                     state, t)
 
     def _commanded_gap(self, state: SelectionState, t: float) -> float:
         """Open on the way in; a ramp at the closing speed to past fully shut (the force limit
