@@ -108,7 +108,27 @@ class SequencerState:
     failure: str = ""
 
 
-class GraspSequencer(LeafSystem):
+class CommandOutputs:
+    """The output calculations the sequencer and the selector share. Both keep `trajectory`,
+    `q_hold` and `plan` in their state and define `state(context)` and `_commanded_gap`."""
+
+    def _calc_arm_position(self, context, output: BasicVector):
+        state = self.state(context)
+        if state.trajectory is not None:
+            t = min(context.get_time(), state.trajectory.end_time())
+            output.SetFromVector(state.trajectory.value(t).ravel())
+        else:
+            output.SetFromVector(state.q_hold)
+
+    def _calc_wsg_position(self, context, output: BasicVector):
+        output.SetAtIndex(0, self._commanded_gap(self.state(context), context.get_time()))
+
+    def _calc_force_limit(self, context, output: BasicVector):
+        plan = self.state(context).plan
+        output.SetAtIndex(0, plan.force_n if plan is not None else OPEN_FORCE_LIMIT_N)
+
+
+class GraspSequencer(CommandOutputs, LeafSystem):
     def __init__(self, *, plan: GraspPlan | None = None, planner=None, rest_dwell_s: float = REST_DWELL_S,
                  simulate_transit: bool = True):
         """simulate_transit=False: the approach starts at the pre-grasp pose instead of at rest;
@@ -211,18 +231,3 @@ class GraspSequencer(LeafSystem):
             return state.plan.open_gap_m
         ramp = state.plan.open_gap_m - CLOSING_SPEED_M_PER_S * (t - state.close_start_s)
         return max(GRIP_TARGET_GAP_M, ramp)
-
-    def _calc_arm_position(self, context, output: BasicVector):
-        state = self.state(context)
-        if state.trajectory is not None:
-            t = min(context.get_time(), state.trajectory.end_time())
-            output.SetFromVector(state.trajectory.value(t).ravel())
-        else:
-            output.SetFromVector(state.q_hold)
-
-    def _calc_wsg_position(self, context, output: BasicVector):
-        output.SetAtIndex(0, self._commanded_gap(self.state(context), context.get_time()))
-
-    def _calc_force_limit(self, context, output: BasicVector):
-        plan = self.state(context).plan
-        output.SetAtIndex(0, plan.force_n if plan is not None else OPEN_FORCE_LIMIT_N)

@@ -39,8 +39,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
-from drake_grasp.controllers import (ARRIVAL_DWELL_S, CLOSING_SPEED_M_PER_S, GRIP_TARGET_GAP_M, OPEN_FORCE_LIMIT_N,
-                                     REST_DWELL_S, SETTLE_S, UPDATE_PERIOD_S, GraspPlan,
+from drake_grasp.controllers import (ARRIVAL_DWELL_S, CLOSING_SPEED_M_PER_S, GRIP_TARGET_GAP_M,
+                                     REST_DWELL_S, SETTLE_S, UPDATE_PERIOD_S, CommandOutputs, GraspPlan,
                                      fingers_stopped_since)
 from drake_grasp.motion import REST_POSITIONS, WSG_OPEN_GAP_M, joint_trajectory
 
@@ -109,7 +109,7 @@ class SelectionState:
         return tuple((a.theta, a.score) for a in self.attempts)
 
 
-class GraspSelector(LeafSystem):
+class GraspSelector(CommandOutputs, LeafSystem):
     def __init__(self, *, planner, proposer, scorer=None, threshold: float = DEFAULT_THRESHOLD,
                  max_attempts: int = DEFAULT_MAX_ATTEMPTS, grasp_frame=None, rest_dwell_s: float = REST_DWELL_S,
                  simulate_transit: bool = True):
@@ -323,21 +323,6 @@ class GraspSelector(LeafSystem):
         ramp = state.plan.open_gap_m - CLOSING_SPEED_M_PER_S * (t - state.close_start_s)
         return max(GRIP_TARGET_GAP_M, ramp)
 
-    # ---- outputs ----
-
-    def _calc_arm_position(self, context, output: BasicVector):
-        state = self.state(context)
-        if state.trajectory is not None:
-            output.SetFromVector(state.trajectory.value(min(context.get_time(), state.trajectory.end_time())).ravel())
-        else:
-            output.SetFromVector(state.q_hold)
-
-    def _calc_wsg_position(self, context, output: BasicVector):
-        output.SetAtIndex(0, self._commanded_gap(self.state(context), context.get_time()))
-
-    def _calc_force_limit(self, context, output: BasicVector):
-        plan = self.state(context).plan
-        output.SetAtIndex(0, plan.force_n if plan is not None else OPEN_FORCE_LIMIT_N)
 
 
 def _as_array(value, modality: str) -> np.ndarray:
