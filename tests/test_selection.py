@@ -165,11 +165,10 @@ def test_cross_entropy_search_concentrates_on_the_best_scored_grasps():
     assert np.all(draws >= low - 1e-12) and np.all(draws <= high + 1e-12)
     near = np.mean(np.abs(draws[:, 4] - 31.0) < 6.0)
     assert near > 0.7  # mostly around the elite's force; the rest are exploration draws
-    # Before it has enough scored attempts it is the prior, draw for draw.
-    rng_a, rng_b = np.random.default_rng(3), np.random.default_rng(3)
-    rng_b.random()  # the exploration coin
-    np.testing.assert_array_equal(proposer.propose(fit, history[:2], rng_a), _Prior().draw_theta(fit, rng_b))
-    assert RandomProposer(_Prior()).propose(fit, history, np.random.default_rng(0)).shape == (5,)
+    # Before it has enough scored attempts it is the random search, draw for draw.
+    random_search = RandomProposer(_Prior())
+    np.testing.assert_array_equal(proposer.propose(fit, history[:2], np.random.default_rng(3)),
+                                  random_search.propose(fit, history[:2], np.random.default_rng(3)))
 
 
 def test_elite_gaussian_averages_phi_on_the_half_turn_circle():

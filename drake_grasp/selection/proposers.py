@@ -68,8 +68,8 @@ class CrossEntropyProposer:
     def propose(self, fit, history, rng: np.random.Generator) -> np.ndarray:
         s = self.settings
         scored = [(np.asarray(theta, float), score) for theta, score in history if score is not None]
-        explore = rng.random() < s.explore  # drawn every time, so the stream's order is fixed
-        if len(scored) < s.initial or explore:
+        # The first draws are the random search's own, draw for draw (the schemes stay paired).
+        if len(scored) < s.initial or rng.random() < s.explore:
             return self._planner.draw_theta(fit, rng)
         mean, std = elite_gaussian(scored, s.elite, np.asarray(s.min_std))
         theta = mean + std * rng.normal(size=5)
