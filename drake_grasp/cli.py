@@ -15,6 +15,7 @@ COMMAND_MODULES = [
     "drake_grasp.commands.collect",
     "training.commands",
     "drake_grasp.commands.evaluate",
+    "studies.reproduction.command",
 ]
 
 

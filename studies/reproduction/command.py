@@ -1,0 +1,50 @@
+"""`drake-grasp study`: the paper end to end (issue 8).
+
+    drake-grasp study [--scale small|paper|smoke] [--out DIR] [--workers K] [--redo STAGE]
+                      [--train-config cpu|gpu|FILE] [--set key=value ...] [--device cpu|cuda]
+"""
+
+import os
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        "study", help="the whole study: collect, Table 1, retrain, Table 2, figures, report.md",
+        description="Collects the dataset on the training objects, runs Table 1 over three object-wise splits, "
+                    "retrains the vision and tactile + vision networks on every object, runs Table 2 on the 12 "
+                    "held-out objects, draws the figures and writes report.md beside the paper's numbers. "
+                    "Stage by stage: rerun the same command after an interruption and it continues; a stage "
+                    "made from other inputs is an error until --redo.")
+    parser.add_argument("--scale", default="small", help="small (default, ~40 min on 2 cores) | paper | smoke")
+    parser.add_argument("--out", default=None, help="output folder (default study-<scale>)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="simulation processes (default: one per core); results do not depend on it")
+    parser.add_argument("--redo", default=None, help="discard this stage and all later ones, then run them "
+                                                     "(collect, table1, train, table2, figures)")
+    parser.add_argument("--train-config", default=None, help="training preset or YAML instead of the scale's")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one training config field (repeatable)")
+    parser.add_argument("--device", default="cpu", help="where Table 2 runs the models: cpu | cuda | auto")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from studies.reproduction.pipeline import StudyOptions, run_study
+    from studies.reproduction.scales import get_scale
+
+    if args.workers <= 0:
+        raise ValueError(f"--workers must be positive, got {args.workers}")
+    scale = get_scale(args.scale)
+    options = StudyOptions(out=Path(args.out or f"study-{scale.name}"), scale=scale, workers=args.workers,
+                           train_config=args.train_config, train_overrides=tuple(args.set), device=args.device,
+                           redo=args.redo, progress=not args.no_progress)
+    try:
+        run_study(options)
+    except KeyboardInterrupt:
+        print(f"\nstudy interrupted; run the same command again to continue from where it stopped "
+              f"({options.out})", flush=True)
+        return 130
+    return 0

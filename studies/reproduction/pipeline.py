@@ -1,0 +1,223 @@
+"""The study's stages in order: collect -> table1 -> train -> table2 -> figures -> report.
+
+Each stage is a stages.Stage whose inputs include the fingerprints of the stages it reads, so a
+changed collection makes every later stage stale (an error until --redo), and an interrupted
+study continues where it stopped when the same command is run again.
+"""
+
+import dataclasses as dc
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+from studies.reproduction.scales import StudyScale, resolve_object_ids
+from studies.reproduction.stages import Stage
+
+STAGES = ("collect", "table1", "train", "table2", "figures")
+RETRAINED = ("vision", "tactile_vision")  # the paper's Table 2 models, retrained on every object
+
+# Rates measured on this project's 2-core CPU machine (2026-12-13), for the estimate printed at
+# the start; a rough guide, not a promise (the load of the machine changes them by 2x).
+COLLECT_S_PER_TRIAL = 2.6  # one worker: `drake-grasp collect` progress bar, paper-scale run
+# Training seconds per (trial x network) for the whole schedule of a config: bench_training.py
+# (cpu: Table 1 on 9,269 trials extrapolated to 2.4-2.8 h for 21 trainings). gpu on a CPU is
+# the cpu figure scaled by ResNet-50-at-224 over ResNet-18-at-48 FLOPs and 20/10 epochs: a guess.
+TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.05, "tiny": 0.004, "gpu": 5.0, "paper": 5.0}
+BASELINE_S_PER_TRIAL = 9.3  # evaluate --model baseline: 560 s x 2 workers / 120 trials
+SELECTION_S_PER_ATTEMPT = 1.5  # evaluate with a model: seconds per closure (evaluation.json)
+EXPECTED_ATTEMPTS = 19.0  # mean closures per trial of a model trained on 320 grasps (issue 7 run)
+
+
+@dc.dataclass
+class StudyOptions:
+    out: Path
+    scale: StudyScale
+    workers: int = os.cpu_count() or 1
+    train_config: str | None = None  # overrides the scale's
+    train_overrides: tuple = ()
+    device: str = "cpu"  # where Table 2 runs the models
+    redo: str | None = None  # discard this stage and every later one first
+    progress: bool = True
+
+
+def training_config(options: StudyOptions):
+    from training.config import load_config
+
+    spec = options.train_config or options.scale.train_config
+    return load_config(spec, tuple(options.scale.train_overrides) + tuple(options.train_overrides))
+
+
+def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bool) -> dict:
+    """Seconds per stage on a machine like this one (None where no rate was measured)."""
+    workers = max(1, min(workers, os.cpu_count() or 1))
+    rate = None if cuda else TRAIN_S_PER_TRIAL_NETWORK.get(config_name)
+    train_fraction = 0.8  # Table 1 trains on ~80% of the trials (test_fraction 0.2)
+    heldout = len(resolve_object_ids(scale.heldout))
+    trials2 = heldout * scale.trials_per_object
+    attempts = min(EXPECTED_ATTEMPTS, scale.max_attempts)
+    return {
+        "collect": scale.trials * COLLECT_S_PER_TRIAL / workers,
+        "table1": None if rate is None else rate * scale.trials * train_fraction * len(scale.networks) * 3,
+        "train": None if rate is None else rate * scale.trials * len(RETRAINED) * 1.0,
+        "table2": trials2 * (BASELINE_S_PER_TRIAL * 3 + attempts * SELECTION_S_PER_ATTEMPT * 2) / workers,
+        "figures": 60.0,
+    }
+
+
+def _minutes(seconds) -> str:
+    if seconds is None:
+        return "no measured rate"
+    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
+
+
+def say(text: str) -> None:
+    print(text, flush=True)  # progress lines reach a log file as they happen
+
+
+def run_study(options: StudyOptions, log=say) -> dict:
+    import torch
+
+    scale = options.scale
+    out = Path(options.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = training_config(options)
+    train_objects = resolve_object_ids(scale.objects)
+    heldout = resolve_object_ids(scale.heldout)
+    cuda = torch.cuda.is_available()
+
+    collect = Stage(out, "collect", {"objects": list(train_objects), "trials": scale.trials,
+                                     "shard_size": scale.shard_size, "seed": scale.seed})
+    table1 = Stage(out, "table1", {"collect": collect.fingerprint, "config": config.to_dict(),
+                                   "networks": list(scale.networks)})
+    train = Stage(out, "train", {"collect": collect.fingerprint, "config": config.to_dict(),
+                                 "models": list(RETRAINED)})
+    table2 = Stage(out, "table2", {"train": train.fingerprint, "objects": list(heldout),
+                                   "trials_per_object": scale.trials_per_object, "max_attempts": scale.max_attempts,
+                                   "threshold": scale.threshold, "seed": scale.seed})
+    figures = Stage(out, "figures", {"collect": collect.fingerprint, "table1": table1.fingerprint,
+                                     "table2": table2.fingerprint})
+    stages = [collect, table1, train, table2, figures]
+    if options.redo:
+        if options.redo not in STAGES:
+            raise ValueError(f"--redo must be one of {', '.join(STAGES)}, got {options.redo!r}")
+        for stage in stages[STAGES.index(options.redo):]:
+            log(f"stage {stage.name}: discarded (--redo {options.redo})")
+            stage.discard()
+    for stage in stages:  # fail before any work if a stage holds results from other inputs
+        stage.check_fresh()
+
+    estimate = estimate_seconds(scale, config.name, options.workers, cuda)
+    log(f"study {scale.name} -> {out}: {scale.summary}")
+    log("estimated time on a 2-core machine like the one it was measured on: "
+        + ", ".join(f"{name} {_minutes(estimate[name])}" + ("" if stage.status() != "done" else " (done)")
+                    for name, stage in zip(STAGES, stages)))
+    started = time.perf_counter()
+    data = collect.folder
+
+    def banner(k, stage):
+        log(f"[{k}/{len(stages)}] {stage.name} ({stage.status()})")
+
+    banner(1, collect)
+    collect.run(lambda folder: _collect(folder, scale, train_objects, options), log)
+    banner(2, table1)
+    table1.run(lambda folder: _table1(folder, data, config, scale, options), log)
+    banner(3, train)
+    train.run(lambda folder: _retrain(folder, data, config, options), log)
+    banner(4, table2)
+    table2.run(lambda folder: _table2(folder, train.folder, heldout, scale, options), log)
+    banner(5, figures)
+    figures.run(lambda folder: _figures(folder, data, table1.folder, table2.folder, options), log)
+
+    from studies.reproduction.report import write_report
+
+    context = {"scale": dc.asdict(scale), "config": config.to_dict(), "workers": options.workers,
+               "machine": machine_facts(cuda), "estimate_s": estimate,
+               "stages": {stage.name: stage.record() for stage in stages},
+               "command_seconds": time.perf_counter() - started}
+    report = write_report(out, context)
+    log(f"study finished: {report}")
+    return context
+
+
+def machine_facts(cuda: bool) -> dict:
+    facts = {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+             "cuda": cuda}
+    try:
+        import pydrake
+        import torch
+
+        facts.update(drake=getattr(pydrake, "__version__", "?"), torch=torch.__version__)
+    except ImportError:
+        pass
+    if cuda:
+        import torch
+
+        facts["gpu"] = torch.cuda.get_device_name(0)
+    return facts
+
+
+# ---- the stages' work ---------------------------------------------------------------------
+
+def _collect(folder: Path, scale: StudyScale, objects: tuple, options: StudyOptions) -> dict:
+    from drake_grasp.collection.info import dataset_info
+    from drake_grasp.collection.runner import CollectionPlan, collect
+
+    plan = CollectionPlan(object_ids=objects, trials=scale.trials, seed=scale.seed, shard_size=scale.shard_size)
+    collect(folder, plan, workers=options.workers, progress=options.progress)
+    info = dataset_info(folder)
+    return {key: info[key] for key in ("trials", "valid", "success_rate", "invalid_reasons", "gel_replacements")}
+
+
+def _table1(folder: Path, data: Path, config, scale: StudyScale, options: StudyOptions) -> dict:
+    from training.table1 import run_table1
+
+    result = run_table1(data_dir=data, out_dir=folder, config=config, networks=scale.networks,
+                        progress=options.progress)
+    return {row["key"]: {"mean": row["mean"], "stderr": row["stderr"]} for row in result["rows"]}
+
+
+def _retrain(folder: Path, data: Path, config, options: StudyOptions) -> dict:
+    """The Table 2 networks on every valid trial (the paper retrained on train + test)."""
+    from drake_grasp.collection import schema
+    from training.dataset import valid_trials
+    from training.train import CHECKPOINT, METRICS, train
+
+    trials = valid_trials(schema.Dataset(data))
+    cache = None
+    if config.data.resize_cache:  # one cache for both networks
+        from training.cache import build_cache
+
+        cache = build_cache(data, trials, config.data, folder / "resize_cache",
+                            num_workers=config.data.num_workers, progress=options.progress)
+    summary = {}
+    for variant in RETRAINED:
+        run = folder / variant
+        metrics_path = run / METRICS
+        metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else None
+        if (metrics is None or not (run / CHECKPOINT).is_file()
+                or metrics.get("config_dict") != config.to_dict() or metrics.get("train_trials") != len(trials)):
+            metrics = train(data_dir=str(data), variant=variant, out_dir=str(run), config=config,
+                            train_trials=trials, test_trials=None, progress=options.progress, cache=cache,
+                            extra={"split": "all-objects", "config_dict": config.to_dict()})
+        summary[variant] = {"train_trials": metrics["train_trials"], "train_seconds": metrics["train_seconds"]}
+    return summary
+
+
+def _table2(folder: Path, models: Path, heldout: tuple, scale: StudyScale, options: StudyOptions) -> dict:
+    from drake_grasp.selection.runner import EvaluationPlan
+    from drake_grasp.selection.table2 import run_table2
+
+    plan = EvaluationPlan(object_ids=heldout, trials_per_object=scale.trials_per_object, seed=scale.seed)
+    result = run_table2([str(models / variant) for variant in RETRAINED], plan, folder,
+                        threshold=scale.threshold, max_attempts=scale.max_attempts, device=options.device,
+                        workers=options.workers, progress=options.progress)
+    return {row["scheme"]: {"total_success": row["total_success"], "mean_attempts": row["mean_attempts"]}
+            for row in result["rows"]}
+
+
+def _figures(folder: Path, data: Path, table1: Path, table2: Path, options: StudyOptions) -> dict:
+    from studies.reproduction.figures import write_figures
+
+    return write_figures(folder, data, table1_dir=table1, table2_dir=table2)

@@ -1,0 +1,190 @@
+"""report.md: the study's Table 1 and Table 2 beside the paper's, its figures, its timings, and a
+discussion whose comparisons are computed from the run (the physics paragraph says what each
+sensor can see in this simulation, which holds whatever the numbers are)."""
+
+import json
+import math
+import time
+from pathlib import Path
+
+# Calandra et al. 2017, Table 1 (test accuracy %, mean +- standard error over 3 splits).
+PAPER_TABLE1 = {"tactile_vision": (77.8, 0.3), "vision": (68.8, 1.0), "vision_pose": (68.8, 1.3),
+                "depth": (73.2, 0.7), "tactile": (75.6, 0.8), "tactile_left": (75.3, 1.4),
+                "tactile_right": (73.8, 1.7), "indentation_svm": (72.7, 0.8), "chance": (61.8, 1.9)}
+# Table 2 (grasp success %, 10 trials per object, objects 1-12, total).
+PAPER_TABLE2 = {"baseline": ([0, 60, 10, 100, 10, 30, 20, 50, 30, 30, 80, 100], 43),
+                "vision": ([10, 100, 50, 100, 90, 100, 100, 80, 70, 80, 80, 100], 80),
+                "tactile_vision": ([60, 100, 100, 100, 70, 100, 100, 100, 100, 100, 100, 100], 94)}
+PAPER_GRASPS = 9269
+
+
+def _read(path: Path) -> dict | None:
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def _pct(value, digits=1) -> str:
+    return "n/a" if value is None else f"{100 * value:.{digits}f}"
+
+
+def _binomial_se(p, n) -> float:
+    return math.sqrt(max(p * (1 - p), 0.0) / n) if n else float("nan")
+
+
+def table1_section(table1: dict) -> list:
+    lines = ["## Table 1: grasp-outcome prediction on held-out objects", "",
+             f"Test accuracy (%) over {len(table1['splits'])} object-wise splits, mean +- standard error; "
+             f"{table1['valid_trials']} valid trials (the paper: {PAPER_GRASPS:,} grasps); training config "
+             f"`{table1['config']['name']}`.", "",
+             "| Method | paper | this run | per split |", "|---|---|---|---|"]
+    for row in table1["rows"]:
+        paper = PAPER_TABLE1.get(row["key"])
+        paper_text = f"{paper[0]:.1f} +- {paper[1]:.1f}" if paper else "-"
+        splits = ", ".join(f"{100 * a:.1f}" for a in row["accuracy_per_split"])
+        lines.append(f"| {row['method']} | {paper_text} | {100 * row['mean']:.1f} +- {100 * row['stderr']:.1f} "
+                     f"| {splits} |")
+    return lines + [""]
+
+
+def table2_section(table2: dict) -> list:
+    objects = table2["objects"]
+    trials = table2["plan"]["trials_per_object"]
+    lines = [f"## Table 2: grasping {len(objects)} held-out objects with the model in the loop", "",
+             f"Grasp success (% of {trials} trial{'s' if trials > 1 else ''} per object), threshold "
+             f"{table2['threshold']}, at most {table2['max_attempts']} closures per trial. Our held-out objects "
+             "are generated (listed below), not the paper's household objects, so only the rows and the "
+             "totals compare; columns match by position only.", "",
+             "| Scheme | " + " | ".join(f"obj. {i + 1}" for i in range(len(objects))) + " | TOT | paper TOT |",
+             "|" + "---|" * (len(objects) + 3)]
+    for row in table2["rows"]:
+        cells = [_pct(row["per_object"][o], 0) for o in objects]
+        paper = PAPER_TABLE2.get(row["model"] if row["model"] == "baseline" else _variant(row), None)
+        lines.append(f"| {row['label']} | " + " | ".join(cells) + f" | **{_pct(row['total_success'], 0)}** | "
+                     f"{paper[1] if paper else '-'} |")
+    lines += ["", "| Scheme | closures per trial (mean / median / max) | gave up | wall time | vs data collection, "
+              "trial by trial (both / only this / only baseline / neither; McNemar p) |", "|---|---|---|---|---|"]
+    for row in table2["rows"]:
+        v = row.get("vs_baseline")
+        paired = f"{v['both']} / {v['only_this']} / {v['only_baseline']} / {v['neither']}; p = {v['mcnemar_p']:.3f}" \
+            if v else ""
+        lines.append(f"| {row['label']} | {row['mean_attempts']:.1f} / {row['median_attempts']:.0f} / "
+                     f"{row['max_attempts_used']} | {row['status_counts']['gave_up']} | "
+                     f"{row['wall_seconds'] / 60:.1f} min | {paired} |")
+    lines += ["", "Held-out objects: " + "; ".join(f"{i + 1}. {o}" for i, o in enumerate(objects)), "",
+              "Paper, per object (obj. 1-12): " + "; ".join(
+                  f"{name}: {', '.join(map(str, values))}" for name, (values, _) in PAPER_TABLE2.items()), ""]
+    return lines
+
+
+def _variant(row: dict) -> str:
+    return row["scheme"].partition("+")[0].partition("-")[0]
+
+
+def _row(table: dict, key: str, field: str = "key") -> dict | None:
+    return next((r for r in table["rows"] if r.get(field) == key), None)
+
+
+def discussion(table1: dict, table2: dict, dataset: dict) -> list:
+    lines = ["## Discussion", ""]
+    tv, vision = _row(table1, "tactile_vision"), _row(table1, "vision")
+    tactile, svm, chance = _row(table1, "tactile"), _row(table1, "indentation_svm"), _row(table1, "chance")
+    if tv and vision:
+        gain = 100 * (tv["mean"] - vision["mean"])
+        noise = 100 * math.hypot(tv["stderr"], vision["stderr"])
+        verdict = ("agrees with the paper's (+9.0 points)" if gain > 2 * noise and gain > 0 else
+                   "is within twice its standard error of zero, so this run cannot tell the two apart"
+                   if abs(gain) <= 2 * noise else "goes the other way from the paper's (+9.0 points)")
+        lines.append(f"- **Table 1, touch + vision against vision only**: {gain:+.1f} points "
+                     f"(combined standard error {noise:.1f}); this {verdict}.")
+    if tactile and vision:
+        lines.append(f"- **Touch alone against vision alone**: {100 * tactile['mean']:.1f}% against "
+                     f"{100 * vision['mean']:.1f}% (the paper: 75.6% against 68.8%).")
+    if svm and chance:
+        lines.append(f"- **Hand-made indentation features** (the linear SVM): {100 * svm['mean']:.1f}% against "
+                     f"chance {100 * chance['mean']:.1f}% (the paper: 72.7% against 61.8%). Our chance row is the "
+                     f"majority-class rate of the test objects; the collected success rate is "
+                     f"{_pct(dataset.get('success_rate'))}%.")
+    base, tv2, vis2 = (_row(table2, k, "model") if k == "baseline" else
+                       next((r for r in table2["rows"] if _variant(r) == k), None)
+                       for k in ("baseline", "tactile_vision", "vision"))
+    if base and tv2 and vis2:
+        n = table2["plan"]["trials_per_object"] * len(table2["objects"])
+        se = 100 * _binomial_se(0.5, n)  # the largest it can be
+        lines.append(f"- **Table 2**: data collection {_pct(base['total_success'], 0)}%, vision only "
+                     f"{_pct(vis2['total_success'], 0)}%, touch + vision {_pct(tv2['total_success'], 0)}% "
+                     f"(the paper: 43%, 80%, 94%), over {n} trials per scheme, so each total carries a binomial "
+                     f"standard error of up to {se:.0f} points; the trial-by-trial McNemar test against the "
+                     f"baseline gives p = {tv2['vs_baseline']['mcnemar_p']:.3f} for touch + vision and "
+                     f"p = {vis2['vs_baseline']['mcnemar_p']:.3f} for vision only. The models needed "
+                     f"{vis2['mean_attempts']:.1f} (vision) and {tv2['mean_attempts']:.1f} (touch + vision) closures "
+                     f"per trial on average; the paper reports 2 or 3 in most trials.")
+    lines += ["", PHYSICS, ""]
+    return lines
+
+
+PHYSICS = """**What touch sees that the camera cannot, in this simulation.** Whether a lifted object stays
+in the gripper is decided here by Coulomb friction at the two gel contacts (SAP, regularised
+friction) against the object's weight and the torque it exerts about the contact patch when the
+grasp is off its centre of mass. The GelSight images are rendered from Drake's hydroelastic
+pressure field on each gel, so at Tb they show exactly the quantities that decide this: whether
+each gel touches at all (an empty or one-finger grasp is a blank image), where the patch lies on
+the 24 x 18 mm pad and how large it is (how far the grasp is from the object's middle, how much
+of the face carries load), how hard it presses (the grip force F, which the camera cannot see),
+and the relief of the material's micro-texture. The front camera sees the scene at 320 x 180
+(the Kinect's 1920 x 1080 reduced for speed), then reduced again to the training resolution: the gripper's position against the object's outline,
+not contact, not force. Friction coefficients and masses come from the object's material (in
+`drake_grasp/objects/materials.py`); neither sensor sees mu or the mass directly, which bounds
+what either can predict. What the simulation leaves out and the real study had: no marker or
+shear field on the gel (incipient slip is invisible to our touch as well), no lighting changes,
+no torn gels beyond the modelled replacements, and objects that are generated primitives rather
+than household things. Differences from the paper's numbers come first from dataset size (the
+`small` scale has a few percent of the paper's grasps, so the networks are data-starved and the
+per-split spread is large) and from the training budget (the cpu preset's 48-pixel ResNet-18
+instead of 224-pixel ResNet-50s); they are not tuned away."""
+
+
+def _seconds(value) -> str:
+    if value is None:
+        return "-"
+    return f"{value / 60:.1f} min" if value < 5400 else f"{value / 3600:.2f} h"
+
+
+def write_report(out, context: dict) -> Path:
+    out = Path(out)
+    table1 = _read(out / "table1" / "table1.json")
+    table2 = _read(out / "table2" / "table2.json")
+    stages = context["stages"]
+    dataset = (stages.get("collect") or {}).get("result") or {}
+    scale, machine = context["scale"], context["machine"]
+    lines = [f"# drake_grasp study, scale `{scale['name']}`", "",
+             f"Command: `drake-grasp study --scale {scale['name']} --out {out}`; written "
+             f"{time.strftime('%Y-%m-%d %H:%M')} on {machine['cpus']} CPUs ({machine['platform']}"
+             f"{', GPU ' + machine['gpu'] if machine.get('gpu') else ', no GPU'}), {context['workers']} workers.", "",
+             f"Scale: {scale['summary']}.", "",
+             f"Dataset: {dataset.get('trials', '?')} trials, {dataset.get('valid', '?')} valid, success rate "
+             f"{_pct(dataset.get('success_rate'))}%, invalid: {dataset.get('invalid_reasons', {})}, gel replacements "
+             f"{dataset.get('gel_replacements', {})}.", "",
+             "| stage | time (measured, all runs of the stage) | estimated at the start |", "|---|---|---|"]
+    for name, record in stages.items():
+        seconds = record["seconds"] if record else None
+        lines.append(f"| {name} | {_seconds(seconds)}{'' if record and record.get('finished') else ' (unfinished)'} "
+                     f"| {_seconds(context['estimate_s'].get(name))} |")
+    lines.append("")
+    if table1:
+        lines += table1_section(table1)
+    if table2:
+        lines += table2_section(table2)
+    lines += ["## Figures", "",
+              "GelSight images of different training objects at Tb, and their change from Ta (the paper's Figure 2):",
+              "", "![GelSight images](figures/gelsight_objects.png)", "",
+              "One trial's chronology, Ta / Tb / Tc, front camera and both sensors (Figure 4):", "",
+              "![chronology](figures/chronology.png)", "", "The objects:", "", "![objects](figures/objects_sheet.png)", "",
+              "Table 1 and Table 2 as bar plots:", "", "![Table 1](figures/table1.png)", "",
+              "![Table 2](figures/table2.png)", "", "Grasp success in the collected data against grip force and height:",
+              "", "![force](figures/success_vs_force.png) ![height](figures/success_vs_height.png)", ""]
+    if table1 and table2:
+        lines += discussion(table1, table2, dataset)
+    path = out / "report.md"
+    tmp = path.with_name("report.md.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
+    return path

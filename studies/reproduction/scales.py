@@ -1,0 +1,74 @@
+"""How big a study is: the `small` laptop run, the `paper` run, and a minutes-long `smoke` check.
+
+Every figure that differs from the paper is a budget decision stated here and in the report:
+the paper collected 9,269 grasps on 106 objects, trained ResNet-50s at 224 px for 20 epochs,
+and grasped each of 12 held-out objects 10 times with at most ~50 closures per trial.
+"""
+
+import dataclasses as dc
+
+
+@dc.dataclass(frozen=True)
+class StudyScale:
+    name: str
+    trials: int  # collected grasps on the training objects
+    shard_size: int  # trials per shard: the collector cycles objects shard by shard
+    train_config: str  # training preset or YAML (training/config.py), for Table 1 and the retraining
+    train_overrides: tuple = ()  # 'section.key=value' strings applied on top
+    trials_per_object: int = 10  # Table 2 trials per held-out object
+    max_attempts: int = 50  # closures per Table 2 trial before it gives up
+    threshold: float = 0.9  # lift when the model predicts at least this (the paper's)
+    objects: str = "train"  # collect on: train | comma-separated ids
+    heldout: str = "heldout"  # Table 2 on: heldout | comma-separated ids
+    seed: int = 0  # the dataset's and the evaluation's seed
+    networks: tuple = ("tactile_vision", "vision", "vision_pose", "depth", "tactile", "tactile_left",
+                       "tactile_right")  # Table 1 rows that are trained networks
+    summary: str = ""
+
+    def __post_init__(self):
+        if self.trials <= 0 or self.shard_size <= 0 or self.trials_per_object <= 0 or self.max_attempts <= 0:
+            raise ValueError(f"scale {self.name}: trials, shard size, trials per object and max attempts "
+                             f"must be positive")
+
+
+SCALES = {
+    # 3 grasps of each of the 106 training objects (one shard of 3 per object), the cpu training
+    # preset, and 2 trials of each held-out object with at most 25 closures: about 40 minutes on
+    # a 2-core machine (the estimate printed at the start says where the time goes).
+    "small": StudyScale(
+        name="small", trials=318, shard_size=3, train_config="cpu", trials_per_object=2, max_attempts=25,
+        summary="318 grasps (3 per training object), cpu training preset (ResNet-18, 48 px, 10 epochs), "
+                "Table 2 with 2 trials per held-out object and at most 25 closures"),
+    # The paper's numbers: 9,269 grasps, its training recipe (the gpu preset: ResNet-50, 256/224 px,
+    # 20 epochs, from scratch because no ImageNet weights can be downloaded here), 10 trials per
+    # held-out object, at most 50 closures (the paper's longest trial took 45).
+    "paper": StudyScale(
+        name="paper", trials=9269, shard_size=16, train_config="gpu", trials_per_object=10, max_attempts=50,
+        summary="9,269 grasps on the 106 training objects, the paper's training recipe (gpu preset), "
+                "Table 2 with 10 trials per held-out object and at most 50 closures"),
+    # The whole pipeline in a few minutes, for tests and for checking an installation: 6 training
+    # objects, the 32-pixel `tiny` training config, two networks, 2 held-out objects.
+    "smoke": StudyScale(
+        name="smoke", trials=12, shard_size=2, train_config="tiny", trials_per_object=1, max_attempts=2,
+        objects="train:6", heldout="heldout:2", networks=("tactile_vision", "vision"),
+        summary="12 grasps on 6 training objects, the 32 px tiny config, two networks, 1 trial on each "
+                "of 2 held-out objects with at most 2 closures: a pipeline check, not a result"),
+}
+
+
+def get_scale(name: str, **changes) -> StudyScale:
+    if name not in SCALES:
+        raise ValueError(f"--scale must be one of {', '.join(SCALES)}, got {name!r}")
+    return dc.replace(SCALES[name], **{k: v for k, v in changes.items() if v is not None})
+
+
+def resolve_object_ids(text: str) -> tuple:
+    """train | heldout | train:N / heldout:N (the first N) | comma-separated ids."""
+    from drake_grasp.commands.collect import resolve_objects
+
+    split, _, count = text.partition(":")
+    if split in ("train", "heldout") and count:
+        if not count.isdigit() or int(count) <= 0:
+            raise ValueError(f"objects {text!r}: expected {split}:N with N a positive integer")
+        return resolve_objects(split)[:int(count)]
+    return resolve_objects(text)
