@@ -21,6 +21,9 @@ RETRAINED = ("vision", "tactile_vision")  # the paper's Table 2 models, retraine
 # Rates measured on this project's 2-core CPU machine (2026-12-13), for the estimate printed at
 # the start; a rough guide, not a promise (the load of the machine changes them by 2x).
 COLLECT_S_PER_TRIAL = 2.6  # one worker: `drake-grasp collect` progress bar, paper-scale run
+# A worker builds one station per shard (a new object): the small study's collection took 694 s
+# with 2 workers for 318 trials in shards of 3, i.e. 4.36 worker-s per trial, 5.3 s per shard more.
+COLLECT_S_PER_SHARD = 5.3
 # Training seconds per (trial x network) for the whole schedule of a config: bench_training.py
 # (cpu: Table 1 on 9,269 trials extrapolated to 2.4-2.8 h for 21 trainings). gpu on a CPU is
 # the cpu figure scaled by ResNet-50-at-224 over ResNet-18-at-48 FLOPs and 20/10 epochs: a guess.
@@ -58,7 +61,8 @@ def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bo
     trials2 = heldout * scale.trials_per_object
     attempts = min(EXPECTED_ATTEMPTS, scale.max_attempts)
     return {
-        "collect": scale.trials * COLLECT_S_PER_TRIAL / workers,
+        "collect": (scale.trials * COLLECT_S_PER_TRIAL
+                    + -(-scale.trials // scale.shard_size) * COLLECT_S_PER_SHARD) / workers,
         "table1": None if rate is None else rate * scale.trials * train_fraction * len(scale.networks) * 3,
         "train": None if rate is None else rate * scale.trials * len(RETRAINED) * 1.0,
         "table2": trials2 * (BASELINE_S_PER_TRIAL * 3 + attempts * SELECTION_S_PER_ATTEMPT * 2) / workers,
