@@ -7,6 +7,8 @@ import math
 import time
 from pathlib import Path
 
+from drake_grasp.objects.catalog import atomic_write_text
+
 # Calandra et al. 2017, Table 1 (test accuracy %, mean +- standard error over 3 splits).
 PAPER_TABLE1 = {"tactile_vision": (77.8, 0.3), "vision": (68.8, 1.0), "vision_pose": (68.8, 1.3),
                 "depth": (73.2, 0.7), "tactile": (75.6, 0.8), "tactile_left": (75.3, 1.4),
@@ -24,6 +26,10 @@ def _read(path: Path) -> dict | None:
 
 def _pct(value, digits=1) -> str:
     return "n/a" if value is None else f"{100 * value:.{digits}f}"
+
+
+def _p(value: float) -> str:
+    return "p < 0.001" if value < 0.001 else f"p = {value:.3f}"
 
 
 def _binomial_se(p, n) -> float:
@@ -57,14 +63,14 @@ def table2_section(table2: dict) -> list:
              "|" + "---|" * (len(objects) + 3)]
     for row in table2["rows"]:
         cells = [_pct(row["per_object"][o], 0) for o in objects]
-        paper = PAPER_TABLE2.get(row["model"] if row["model"] == "baseline" else _variant(row), None)
+        paper = PAPER_TABLE2.get(_variant(row))
         lines.append(f"| {row['label']} | " + " | ".join(cells) + f" | **{_pct(row['total_success'], 0)}** | "
                      f"{paper[1] if paper else '-'} |")
     lines += ["", "| Scheme | closures per trial (mean / median / max) | gave up | wall time | vs data collection, "
               "trial by trial (both / only this / only baseline / neither; McNemar p) |", "|---|---|---|---|---|"]
     for row in table2["rows"]:
         v = row.get("vs_baseline")
-        paired = f"{v['both']} / {v['only_this']} / {v['only_baseline']} / {v['neither']}; p = {v['mcnemar_p']:.3f}" \
+        paired = f"{v['both']} / {v['only_this']} / {v['only_baseline']} / {v['neither']}; {_p(v['mcnemar_p'])}" \
             if v else ""
         lines.append(f"| {row['label']} | {row['mean_attempts']:.1f} / {row['median_attempts']:.0f} / "
                      f"{row['max_attempts_used']} | {row['status_counts']['gave_up']} | "
@@ -76,6 +82,7 @@ def table2_section(table2: dict) -> list:
 
 
 def _variant(row: dict) -> str:
+    """baseline, or the network's variant (a table2 scheme folder is variant[+proposer][-k])."""
     return row["scheme"].partition("+")[0].partition("-")[0]
 
 
@@ -103,9 +110,8 @@ def discussion(table1: dict, table2: dict, dataset: dict) -> list:
                      f"chance {100 * chance['mean']:.1f}% (the paper: 72.7% against 61.8%). Our chance row is the "
                      f"majority-class rate of the test objects; the collected success rate is "
                      f"{_pct(dataset.get('success_rate'))}%.")
-    base, tv2, vis2 = (_row(table2, k, "model") if k == "baseline" else
-                       next((r for r in table2["rows"] if _variant(r) == k), None)
-                       for k in ("baseline", "tactile_vision", "vision"))
+    schemes = {_variant(r): r for r in table2["rows"] if r["proposer"] == "random"}
+    base, tv2, vis2 = (schemes.get(k) for k in ("baseline", "tactile_vision", "vision"))
     if base and tv2 and vis2:
         n = table2["plan"]["trials_per_object"] * len(table2["objects"])
         se = 100 * _binomial_se(0.5, n)  # the largest it can be
@@ -113,8 +119,8 @@ def discussion(table1: dict, table2: dict, dataset: dict) -> list:
                      f"{_pct(vis2['total_success'], 0)}%, touch + vision {_pct(tv2['total_success'], 0)}% "
                      f"(the paper: 43%, 80%, 94%), over {n} trials per scheme, so each total carries a binomial "
                      f"standard error of up to {se:.0f} points; the trial-by-trial McNemar test against the "
-                     f"baseline gives p = {tv2['vs_baseline']['mcnemar_p']:.3f} for touch + vision and "
-                     f"p = {vis2['vs_baseline']['mcnemar_p']:.3f} for vision only. The models needed "
+                     f"baseline gives {_p(tv2['vs_baseline']['mcnemar_p'])} for touch + vision and "
+                     f"{_p(vis2['vs_baseline']['mcnemar_p'])} for vision only. The models needed "
                      f"{vis2['mean_attempts']:.1f} (vision) and {tv2['mean_attempts']:.1f} (touch + vision) closures "
                      f"per trial on average; the paper reports 2 or 3 in most trials.")
     lines += ["", PHYSICS, ""]
@@ -184,7 +190,5 @@ def write_report(out, context: dict) -> Path:
     if table1 and table2:
         lines += discussion(table1, table2, dataset)
     path = out / "report.md"
-    tmp = path.with_name("report.md.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
+    atomic_write_text(path, "\n".join(lines) + "\n")
     return path

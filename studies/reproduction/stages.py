@@ -13,12 +13,12 @@ their fingerprint, and whether it finished. Running a stage again:
 
 import hashlib
 import json
-import os
 import shutil
 import time
 from pathlib import Path
 
 from drake_grasp import __version__
+from drake_grasp.objects.catalog import atomic_write_text
 
 RECORD = "stage.json"
 
@@ -91,7 +91,4 @@ class Stage:
         return record
 
     def _write(self, record: dict) -> None:
-        path = self.folder / RECORD
-        tmp = path.with_name(RECORD + ".tmp")
-        tmp.write_text(json.dumps(record, indent=1, default=str))
-        os.replace(tmp, path)
+        atomic_write_text(self.folder / RECORD, json.dumps(record, indent=1, default=str))
