@@ -12,6 +12,7 @@ import platform
 import time
 from pathlib import Path
 
+from studies.reproduction.report import duration, write_report
 from studies.reproduction.scales import StudyScale, resolve_object_ids
 from studies.reproduction.stages import Stage
 
@@ -70,12 +71,6 @@ def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bo
     }
 
 
-def _minutes(seconds) -> str:
-    if seconds is None:
-        return "no measured rate"
-    return f"{seconds / 60:.0f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
-
-
 def say(text: str) -> None:
     print(text, flush=True)  # progress lines reach a log file as they happen
 
@@ -115,7 +110,7 @@ def run_study(options: StudyOptions, log=say) -> dict:
     estimate = estimate_seconds(scale, config.name, options.workers, cuda)
     log(f"study {scale.name} -> {out}: {scale.summary}")
     log("estimated time on a 2-core machine like the one it was measured on: "
-        + ", ".join(f"{name} {_minutes(estimate[name])}" + ("" if stage.status() != "done" else " (done)")
+        + ", ".join(f"{name} {duration(estimate[name], unknown='no measured rate')}" + ("" if stage.status() != "done" else " (done)")
                     for name, stage in zip(STAGES, stages)))
     started = time.perf_counter()
     data = collect.folder
@@ -133,8 +128,6 @@ def run_study(options: StudyOptions, log=say) -> dict:
     table2.run(lambda folder: _table2(folder, train.folder, heldout, scale, options), log)
     banner(5, figures)
     figures.run(lambda folder: _figures(folder, data, table1.folder, table2.folder, options), log)
-
-    from studies.reproduction.report import write_report
 
     context = {"scale": dc.asdict(scale), "config": config.to_dict(), "workers": options.workers,
                "machine": machine_facts(cuda), "estimate_s": estimate,

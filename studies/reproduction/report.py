@@ -148,10 +148,11 @@ per-split spread is large) and from the training budget (the cpu preset's 48-pix
 instead of 224-pixel ResNet-50s); they are not tuned away."""
 
 
-def _seconds(value) -> str:
-    if value is None:
-        return "-"
-    return f"{value / 60:.1f} min" if value < 5400 else f"{value / 3600:.2f} h"
+def duration(seconds, unknown: str = "-") -> str:
+    """Minutes below 1.5 h, hours above: the study's stages span seconds to days."""
+    if seconds is None:
+        return unknown
+    return f"{seconds / 60:.1f} min" if seconds < 5400 else f"{seconds / 3600:.1f} h"
 
 
 def write_report(out, context: dict) -> Path:
@@ -172,8 +173,8 @@ def write_report(out, context: dict) -> Path:
              "| stage | time (measured, all runs of the stage) | estimated at the start |", "|---|---|---|"]
     for name, record in stages.items():
         seconds = record["seconds"] if record else None
-        lines.append(f"| {name} | {_seconds(seconds)}{'' if record and record.get('finished') else ' (unfinished)'} "
-                     f"| {_seconds(context['estimate_s'].get(name))} |")
+        lines.append(f"| {name} | {duration(seconds)}{'' if record and record.get('finished') else ' (unfinished)'} "
+                     f"| {duration(context['estimate_s'].get(name))} |")
     lines.append("")
     if table1:
         lines += table1_section(table1)
