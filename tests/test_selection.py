@@ -147,6 +147,55 @@ def test_the_selector_system_holds_rest_until_its_first_update(baseline_world):
         selector.set_selection(context, 1.5, 3)
 
 
+def _retreat_ends_and_approach_starts(world, spec, scorer, scores, max_attempts):
+    """Runs a trial and records, per re-approach, the arm at the end of the retreat and at the
+    start of the approach, and the object's pose then."""
+    seen, previous = [], {"mode": None}
+    selector, station = world.selector, world.station
+    original = world._advance
+
+    def advance(stop, t_max):
+        def watching(state):
+            context = world.simulator.get_context()
+            if previous["mode"] == Mode.RETREAT and state.mode == Mode.APPROACH:
+                plant_context = station.plant_context(context)
+                seen.append({"arm": station.plant.GetPositions(plant_context, station.sawyer).copy(),
+                             "q_pregrasp": state.plan.q_pregrasp,
+                             "object": station.object_pose(context).translation().copy()})
+            previous["mode"] = state.mode
+            return stop(state)
+        return original(watching, t_max)
+
+    world._advance = advance
+    try:
+        outcome = _run(world, scorer, scores, spec, max_attempts=max_attempts)
+    finally:
+        world._advance = original
+    return outcome, seen
+
+
+def test_the_move_over_between_closures_is_skipped_unless_transit_is_simulated(scripted):
+    scorer, world = scripted
+    spec = EvalTrialSpec(_rigid_object(), 5, seed=5)
+    skipped, skipped_seen = _retreat_ends_and_approach_starts(world, spec, scorer, [0.0, 0.0, 0.95], 3)
+    scenario = _scenario()
+    scenario.procedure = dc.replace(scenario.procedure, simulate_transit=True)
+    simulated_world = EvaluationWorld(scenario, scorer=scorer, max_attempts=3)
+    simulated, simulated_seen = _retreat_ends_and_approach_starts(simulated_world, spec, scorer, [0.0, 0.0, 0.95], 3)
+    assert skipped.status == simulated.status == "lifted" and skipped.attempts == simulated.attempts == 3
+    assert skipped.thetas == simulated.thetas  # the same proposals: the stream does not see the transit
+    assert len(skipped_seen) == len(simulated_seen) == 2
+    for jump, move in zip(skipped_seen, simulated_seen):
+        # Skipped: the retreat ends at the old pre-grasp pose, far from the new one (the arm is
+        # then put there). Simulated: the retreat itself went over to the new pre-grasp pose.
+        assert np.max(np.abs(jump["arm"] - jump["q_pregrasp"])) > 0.05
+        np.testing.assert_allclose(move["arm"], move["q_pregrasp"], atol=0.02)
+        # The move over touches nothing: the object is where it was either way.
+        np.testing.assert_allclose(jump["object"], move["object"], atol=1e-3)
+    assert skipped.sim_s < simulated.sim_s - 0.2  # two moves over not simulated
+    assert abs(skipped.lift_height_m - simulated.lift_height_m) < 0.01
+
+
 # ---- proposers --------------------------------------------------------------------------------
 
 class _Prior:

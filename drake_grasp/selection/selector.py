@@ -3,10 +3,16 @@
 rest (Ta: the front images and the unloaded gels are kept, the depth cylinder is fitted) ->
 [propose theta, plan] -> approach -> close with force F -> settle (Tb) -> [score the Tb images
 against Ta with the model] -> if the predicted success is at least the threshold: lift -> hold
--> done (the outcome is observed); otherwise: release (reopen) -> [propose again] -> up to the old
-pre-grasp, over to the new one and down -> close ... After `max_attempts` rejected closures the
-trial gives up (a failure). Without a scorer (the data-collection baseline) the first closure is
-lifted.
+-> done (the outcome is observed); otherwise: release (reopen) -> [propose again] -> retreat (up
+to the old pre-grasp) -> approach (over to the new pre-grasp and down) -> close ... After
+`max_attempts` rejected closures the trial gives up (a failure). Without a scorer (the
+data-collection baseline) the first closure is lifted.
+
+With simulate_transit=False (the default procedure, as in data collection) the move over from
+one pre-grasp pose to the next is not simulated: the driver puts the arm at the new pre-grasp pose
+when the approach begins (Station.place_arm). Both pre-grasp poses clear the object's top, so that
+move touches nothing; the retreat, where the open fingers leave the object, and the descent are
+simulated. It was 40% of an approach's simulated time (the wrist turns to the new phi).
 
 Everything lives in abstract state and advances in one periodic unrestricted update, as in
 controllers.GraspSequencer, whose constants and closing logic this follows. Randomness: proposal
@@ -46,8 +52,10 @@ from drake_grasp.motion import REST_POSITIONS, WSG_OPEN_GAP_M, joint_trajectory
 
 DEFAULT_THRESHOLD = 0.9  # the paper's
 DEFAULT_MAX_ATTEMPTS = 50  # the paper's longest trial needed 45 grasps
-# Reopening after a rejection: well under the WSG-50's 420 mm/s (hardware.md).
-OPENING_SPEED_M_PER_S = 0.2
+# Reopening after a rejection: just under the WSG-50's 420 mm/s (hardware.md); the fingers
+# move away from the object, so nothing argues for opening slowly (and at 0.2 m/s the reopening
+# was a sixth of a rejected closure's simulated time).
+OPENING_SPEED_M_PER_S = 0.4
 OPEN_TOLERANCE_M = 0.005  # "open" once the gap is this close to the commanded opening
 RELEASE_TIMEOUT_S = 1.0  # move on even if something keeps the fingers from opening fully
 PLAN_TRIES = 5  # redraws of a proposal whose IK fails before the trial fails
@@ -59,11 +67,12 @@ class Mode(enum.IntEnum):
     CLOSE = 2
     SETTLE = 3  # Tb is its last moment: the model scores the grasp here
     RELEASE = 4  # rejected: the fingers reopen
-    LIFT = 5
-    HOLD = 6  # Tc is its last moment
-    DONE = 7  # a grasp was lifted and held: the outcome is the object's state
-    GAVE_UP = 8  # max_attempts closures rejected: a failed trial
-    FAILED = 9  # nothing could be proposed (no object seen, IK); the reason is in the state
+    RETREAT = 5  # straight up from the rejected grasp to its pre-grasp pose
+    LIFT = 6
+    HOLD = 7  # Tc is its last moment
+    DONE = 8  # a grasp was lifted and held: the outcome is the object's state
+    GAVE_UP = 9  # max_attempts closures rejected: a failed trial
+    FAILED = 10  # nothing could be proposed (no object seen, IK); the reason is in the state
 
 
 TERMINAL_MODES = (Mode.DONE, Mode.GAVE_UP, Mode.FAILED)
@@ -117,8 +126,9 @@ class GraspSelector(CommandOutputs, LeafSystem):
         (lift the first proposal) or an object with `modalities` and `score(ta, tb, pose)`
         returning a probability; grasp_frame: the station plant's `grasp_center` frame (needed
         only by models that read the gripper pose). threshold and max_attempts are defaults of a
-        context parameter (`set_selection`). simulate_transit=False: the first approach starts at
-        the pre-grasp pose and the driver must put the arm there (Station.place_arm)."""
+        context parameter (`set_selection`). simulate_transit=False: every approach starts at
+        its pre-grasp pose and the driver must put the arm there (Station.place_arm) when the
+        approach begins (the first from rest, the others after a retreat)."""
         super().__init__()
         check_selection(threshold, max_attempts)
         self._planner, self._proposer, self._scorer = planner, proposer, scorer
@@ -205,6 +215,11 @@ class GraspSelector(CommandOutputs, LeafSystem):
             next_mode = self._judge(context, new, t)
         elif old.mode == Mode.RELEASE and self._released(context, old, t):
             next_mode = self._next_proposal(context, new, t)
+        elif old.mode == Mode.RETREAT and t >= old.trajectory.end_time():
+            next_mode = Mode.APPROACH
+            new.trajectory = joint_trajectory([old.plan.q_pregrasp, old.plan.q_grasp], t,
+                                              speed_fraction=old.plan.speed_fraction)
+            new.q_hold = old.plan.q_grasp
         elif old.mode == Mode.LIFT and t >= old.trajectory.end_time():
             next_mode = Mode.HOLD
             new.trajectory, new.q_hold = None, old.plan.q_lift
@@ -282,11 +297,14 @@ class GraspSelector(CommandOutputs, LeafSystem):
         old_plan = new.plan
         if not self._propose(context, new):
             return Mode.FAILED
-        # Straight up from the rejected grasp, over to the new pre-grasp pose, down.
-        new.trajectory = joint_trajectory([old_plan.q_grasp, old_plan.q_pregrasp, new.plan.q_pregrasp,
-                                           new.plan.q_grasp], t, speed_fraction=new.plan.speed_fraction)
-        new.q_hold = new.plan.q_grasp
-        return Mode.APPROACH
+        # Straight up from the rejected grasp (and, when the transit is simulated, on over to
+        # the new pre-grasp pose); the approach then goes down to the new grasp.
+        waypoints = [old_plan.q_grasp, old_plan.q_pregrasp]
+        if self._simulate_transit:
+            waypoints.append(new.plan.q_pregrasp)
+        new.trajectory = joint_trajectory(waypoints, t, speed_fraction=new.plan.speed_fraction)
+        new.q_hold = waypoints[-1]
+        return Mode.RETREAT
 
     # ---- sensing ----
 

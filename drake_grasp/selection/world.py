@@ -32,7 +32,8 @@ from drake_grasp.station import DROP_CLEARANCE_M, TABLE_TOP_Z, build_station
 # GelSight noise stream of a snapshot: trial * stride + k, k = 0 at Ta, 1 + attempt at each Tb.
 SNAPSHOT_STRIDE = 10_000
 # Simulated seconds allowed per trial: the approach from rest plus a generous time per closure
-# (one rejected closure takes about 3 s: close, settle, reopen, up, over, down).
+# (one rejected closure takes about 3 s with the transit simulated: close, settle, reopen, up,
+# over, down).
 TRIAL_BASE_S, TRIAL_PER_ATTEMPT_S = 10.0, 8.0
 
 
@@ -166,15 +167,22 @@ class EvaluationWorld:
 
     def _run(self, spec: EvalTrialSpec, outcome: TrialOutcome):
         t_max = TRIAL_BASE_S + TRIAL_PER_ATTEMPT_S * self.max_attempts
+        place = not self.station.scenario.procedure.simulate_transit
         state = self._advance(lambda s: s.mode >= Mode.APPROACH, t_max)  # Ta, the fit, proposal 0
-        if state.mode == Mode.APPROACH and not self.station.scenario.procedure.simulate_transit:
+        if state.mode == Mode.APPROACH and place:
             self.station.place_arm(self.simulator.get_mutable_context(), state.plan.q_pregrasp)
-        attempt = 0
+        attempt, placed = 0, 0  # closures begun; approaches put at their pre-grasp pose (the first)
         while state.mode not in TERMINAL_MODES and state.mode != Mode.LIFT:
-            # Stop as closure `attempt` begins, to give its Tb its own GelSight noise stream.
-            state = self._advance(lambda s, k=attempt: s.mode in TERMINAL_MODES or s.mode == Mode.LIFT
-                                  or (s.mode == Mode.CLOSE and len(s.attempts) == k), t_max)
-            if state.mode == Mode.CLOSE:
+            # Stop as closure `attempt` begins, to give its Tb its own GelSight noise stream, and
+            # (without simulated transit) as its approach begins, to put the arm above it.
+            state = self._advance(lambda s, k=attempt, p=placed: s.mode in TERMINAL_MODES or s.mode == Mode.LIFT
+                                  or (len(s.attempts) == k and (s.mode == Mode.CLOSE
+                                                                or (place and k > p and s.mode == Mode.APPROACH))),
+                                  t_max)
+            if state.mode == Mode.APPROACH:
+                self.station.place_arm(self.simulator.get_mutable_context(), state.plan.q_pregrasp)
+                placed = attempt
+            elif state.mode == Mode.CLOSE:
                 self._set_snapshot(spec, 1 + attempt)
                 attempt += 1
         if state.mode == Mode.LIFT:
