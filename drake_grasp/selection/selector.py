@@ -4,7 +4,7 @@ rest (Ta: the front images and the unloaded gels are kept, the depth cylinder is
 [propose theta, plan] -> approach -> close with force F -> settle (Tb) -> [score the Tb images
 against Ta with the model] -> if the predicted success is at least the threshold: lift -> hold
 -> done (the outcome is observed); otherwise: release (reopen) -> [propose again] -> retreat (up
-to the old pre-grasp) -> approach (over to the new pre-grasp and down) -> close ... After
+to the old pre-grasp pose and over to the new one) -> approach (down) -> close ... After
 `max_attempts` rejected closures the trial gives up (a failure). Without a scorer (the
 data-collection baseline) the first closure is lifted.
 
@@ -12,7 +12,8 @@ With simulate_transit=False (the default procedure, as in data collection) the m
 one pre-grasp pose to the next is not simulated: the driver puts the arm at the new pre-grasp pose
 when the approach begins (Station.place_arm). Both pre-grasp poses clear the object's top, so that
 move touches nothing; the retreat, where the open fingers leave the object, and the descent are
-simulated. It was 40% of an approach's simulated time (the wrist turns to the new phi).
+simulated. That move was 1.5 s of the 3.3 s a rejected closure simulated (the wrist turns to
+the new phi).
 
 Everything lives in abstract state and advances in one periodic unrestricted update, as in
 controllers.GraspSequencer, whose constants and closing logic this follows. Randomness: proposal
@@ -63,11 +64,11 @@ PLAN_TRIES = 5  # redraws of a proposal whose IK fails before the trial fails
 
 class Mode(enum.IntEnum):
     REST = 0  # arm at rest, out of the camera's view; Ta is its last moment
-    APPROACH = 1  # (from the previous grasp: up, over and) down to the grasp pose
+    APPROACH = 1  # down to the grasp pose (the first: from rest, if the transit is simulated)
     CLOSE = 2
     SETTLE = 3  # Tb is its last moment: the model scores the grasp here
     RELEASE = 4  # rejected: the fingers reopen
-    RETREAT = 5  # straight up from the rejected grasp to its pre-grasp pose
+    RETREAT = 5  # straight up from the rejected grasp to its pre-grasp pose (then over, if simulated)
     LIFT = 6
     HOLD = 7  # Tc is its last moment
     DONE = 8  # a grasp was lifted and held: the outcome is the object's state

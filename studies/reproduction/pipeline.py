@@ -29,9 +29,12 @@ COLLECT_S_PER_SHARD = 5.3
 # (cpu: Table 1 on 9,269 trials extrapolated to 2.4-2.8 h for 21 trainings). gpu on a CPU is
 # the cpu figure scaled by ResNet-50-at-224 over ResNet-18-at-48 FLOPs and 20/10 epochs: a guess.
 TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.05, "tiny": 0.004, "gpu": 5.0, "paper": 5.0}
-BASELINE_S_PER_TRIAL = 9.3  # evaluate --model baseline: 560 s x 2 workers / 120 trials
-SELECTION_S_PER_ATTEMPT = 1.5  # evaluate with a model: seconds per closure (evaluation.json)
-EXPECTED_ATTEMPTS = 19.0  # mean closures per trial of a model trained on 320 grasps (issue 7 run)
+# Table 2, per scheme and trial: the lift, hold and per-task station builds (the small study's
+# baseline: 28 s x 2 workers / 24 trials), then per closure of a model (worker seconds,
+# evaluation.json of the full 12 x 10 evaluation: 0.98 tactile + vision, 0.86 vision).
+BASELINE_S_PER_TRIAL = 2.3
+SELECTION_S_PER_ATTEMPT = 0.95
+EXPECTED_ATTEMPTS = 19.0  # mean closures per trial of a model trained on 320 grasps (issue 7 runs)
 
 
 @dc.dataclass
