@@ -151,7 +151,7 @@ def _retreat_ends_and_approach_starts(world, spec, scorer, scores, max_attempts)
     """Runs a trial and records, per re-approach, the arm at the end of the retreat and at the
     start of the approach, and the object's pose then."""
     seen, previous = [], {"mode": None}
-    selector, station = world.selector, world.station
+    station = world.station
     original = world._advance
 
     def advance(stop, t_max):

@@ -173,12 +173,16 @@ class EvaluationWorld:
             self.station.place_arm(self.simulator.get_mutable_context(), state.plan.q_pregrasp)
         attempt, placed = 0, 0  # closures begun; approaches put at their pre-grasp pose (the first)
         while state.mode not in TERMINAL_MODES and state.mode != Mode.LIFT:
-            # Stop as closure `attempt` begins, to give its Tb its own GelSight noise stream, and
-            # (without simulated transit) as its approach begins, to put the arm above it.
-            state = self._advance(lambda s, k=attempt, p=placed: s.mode in TERMINAL_MODES or s.mode == Mode.LIFT
-                                  or (len(s.attempts) == k and (s.mode == Mode.CLOSE
-                                                                or (place and k > p and s.mode == Mode.APPROACH))),
-                                  t_max)
+            def stop(s, k=attempt, p=placed):
+                # As closure k begins, to give its Tb its own GelSight noise stream, and (without
+                # simulated transit) as its approach begins, to put the arm above it.
+                if s.mode in TERMINAL_MODES or s.mode == Mode.LIFT:
+                    return True
+                if len(s.attempts) != k:
+                    return False
+                return s.mode == Mode.CLOSE or (place and k > p and s.mode == Mode.APPROACH)
+
+            state = self._advance(stop, t_max)
             if state.mode == Mode.APPROACH:
                 self.station.place_arm(self.simulator.get_mutable_context(), state.plan.q_pregrasp)
                 placed = attempt
