@@ -217,7 +217,7 @@ class GraspSelector(CommandOutputs, LeafSystem):
         elif old.mode == Mode.RELEASE and self._released(context, old, t):
             next_mode = self._next_proposal(context, new, t)
         elif old.mode == Mode.RETREAT and t >= old.trajectory.end_time():
-            next_mode = Mode.APPROACH
+            next_mode = Mode.APPROACH  # old.plan is already the next proposal's (_next_proposal)
             new.trajectory = joint_trajectory([old.plan.q_pregrasp, old.plan.q_grasp], t,
                                               speed_fraction=old.plan.speed_fraction)
             new.q_hold = old.plan.q_grasp

@@ -168,10 +168,9 @@ class EvaluationWorld:
     def _run(self, spec: EvalTrialSpec, outcome: TrialOutcome):
         t_max = TRIAL_BASE_S + TRIAL_PER_ATTEMPT_S * self.max_attempts
         place = not self.station.scenario.procedure.simulate_transit
-        state = self._advance(lambda s: s.mode >= Mode.APPROACH, t_max)  # Ta, the fit, proposal 0
-        if state.mode == Mode.APPROACH and place:
-            self.station.place_arm(self.simulator.get_mutable_context(), state.plan.q_pregrasp)
-        attempt, placed = 0, 0  # closures begun; approaches put at their pre-grasp pose (the first)
+        # Closures begun, and the last closure whose approach the arm was put above (none yet).
+        attempt, placed = 0, -1
+        state = self.selector.state(self._selector_context())  # REST: Ta, the fit, proposal 0 follow
         while state.mode not in TERMINAL_MODES and state.mode != Mode.LIFT:
             def stop(s, k=attempt, p=placed):
                 # As closure k begins, to give its Tb its own GelSight noise stream, and (without
