@@ -13,6 +13,7 @@ import sys
 COMMAND_MODULES = [
     "drake_grasp.commands.grasp",
     "drake_grasp.commands.render",
+    "drake_grasp.commands.gelsight",
     "drake_grasp.commands.objects",
     "drake_grasp.commands.collect",
     "drake_grasp.commands.dataset_tools",  # after collect: it adds to collect's `dataset` group

@@ -3,7 +3,7 @@
 import dataclasses as dc
 import time
 
-from drake_grasp.controllers import TERMINAL_MODES, Mode
+from drake_grasp.controllers import Mode
 from drake_grasp.motion import default_kinematics
 from drake_grasp.plans import FixedGrasp, GraspPlan
 from drake_grasp.scenario import Scenario, check_force
@@ -75,7 +75,7 @@ def run_scripted_grasp(target: GraspTarget, scenario: Scenario | None = None, *,
     world.reset()
     world.advance_until(lambda s: s.mode >= Mode.LIFT, SIM_TIMEOUT_S)
     X_WO_tb = world.object_pose()
-    world.advance_until(lambda s: s.mode in TERMINAL_MODES, SIM_TIMEOUT_S)
+    world.finish_hold(SIM_TIMEOUT_S)
     lift_height, lifted, forces = world.lift_outcome(X_WO_tb)
     gap, grip_force = world.gripper_reading()
     return GraspResult(

@@ -17,22 +17,64 @@
   killed stops instead of computing (and writing) for nobody.
 - Progress: a task calls `report(item)`; the parent hands each item to `progress(item)`, in
   its own thread (from a queue in pool runs, directly in-process).
-- backend="ray" runs the same tasks on Ray (the initializer once per Ray worker process and run;
-  the reports come back with each task's result).
+- backend="ray" (or a `Backend("ray", address)`) runs the same tasks on Ray: on the cluster at
+  `address` (else $RAY_ADDRESS), or, with neither, on a private local Ray of `workers` CPUs. The
+  initializer runs once per Ray worker process and run; the reports come back with each task's
+  result. A task whose worker process or node died is retried by Ray (RAY_TASK_RETRIES); an
+  error raised by a task is not (it would fail again). `retried(index, attempts)` hears of every
+  task that took more than one attempt. Tasks must not write into the caller's folders: a node of
+  a cluster has its own disk, so a task returns what it made and the caller writes it.
 
 This module imports nothing of pydrake, torch or the rest of drake_grasp: the pydrake-free
 training package uses it.
 """
 
+import dataclasses as dc
 import functools
 import multiprocessing as mp
 import os
 import queue
+import signal
 import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 BACKENDS = ("local", "ray")
 _POLL_S = 0.2  # how often the parent forwards progress reports while it waits for results
+# Attempts Ray makes again of a task whose worker process or node died (Ray's own default, said
+# here because the collection's and evaluation's fault handling rests on it).
+RAY_TASK_RETRIES = 3
+# Fault injection for tests: with DRAKE_GRASP_CRASH_ONCE=DIR in a Ray worker's environment, the
+# first task attempt of the run to report progress claims DIR/crashed and kills its own worker
+# process with SIGKILL, half-way through its work, as a node failure would; Ray's retry then runs
+# it again. tests/test_ray_cluster.py uses it; nothing else reads the variable.
+CRASH_ONCE = "DRAKE_GRASP_CRASH_ONCE"
+
+
+@dc.dataclass(frozen=True)
+class Backend:
+    """Where run_tasks runs the tasks: "local" (this machine's processes) or "ray"; `address`:
+    the Ray cluster to join (`ray start --head` printed it; default $RAY_ADDRESS), none for a
+    private local Ray."""
+
+    name: str = "local"
+    address: str | None = None
+
+    def __post_init__(self):
+        if self.name not in BACKENDS:
+            raise ValueError(f"unknown backend {self.name!r}; expected {' or '.join(BACKENDS)}")
+        if self.address and self.name != "ray":
+            raise ValueError(f"--ray-address {self.address} needs --backend ray")
+
+    @classmethod
+    def of(cls, backend) -> "Backend":
+        """A Backend from a Backend or a name ("local", "ray")."""
+        return backend if isinstance(backend, Backend) else cls(backend)
+
+    def describe(self) -> str:
+        if self.name == "local":
+            return "local processes"
+        address = self.address or os.environ.get("RAY_ADDRESS")
+        return f"the Ray cluster at {address}" if address else "a local Ray"
 
 
 class _Process:
@@ -95,22 +137,23 @@ def _name(function) -> str:
 
 
 def run_tasks(function, tasks, *, workers: int, initializer=None, initargs=(), progress=None,
-              backend: str = "local"):
+              backend="local", retried=None):
     """Yields `function(task)` for every task, in completion order, from `workers` processes.
 
     function, initializer and initargs must pickle (module-level functions) unless the tasks run
     in this process. `initializer(*initargs)` runs once in each worker before its first task. An
     exception in a task is raised here, noted with the task's index (and, from a worker, with
-    the worker's traceback as its cause); the other workers are stopped.
+    the worker's traceback as its cause); the other workers are stopped. `backend`: a name or a
+    Backend; on a Ray cluster (an address) its CPUs, not `workers`, bound how many run at once.
+    `retried(index, attempts)`: called for each task that took more than one attempt (Ray only).
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; expected {' or '.join(BACKENDS)}")
+    backend = Backend.of(backend)
     if workers < 1:
         raise ValueError(f"workers must be positive, got {workers}")
     tasks = list(tasks)
     setup = (function, initializer, initargs)
-    if backend == "ray":
-        return _on_ray(tasks, workers, setup, progress)
+    if backend.name == "ray":
+        return _on_ray(tasks, workers, setup, progress, backend.address, retried)
     if workers == 1 or len(tasks) <= 1:
         return _in_this_process(tasks, setup, progress)
     return _in_processes(tasks, min(workers, len(tasks)), setup, progress)
@@ -168,28 +211,86 @@ def _stop(executor):
 
 # ---- Ray -----------------------------------------------------------------------------------
 
-def _ray_call(setup, index: int, task):
+class AttemptLog:
+    """Counts the attempts of each task of one Ray run (a Ray actor on the caller's node): a
+    retried task learns it is a retry, and the caller hears of it with the result."""
+
+    def __init__(self):
+        self.attempts = {}
+
+    def start(self, index: int) -> int:
+        self.attempts[index] = self.attempts.get(index, 0) + 1
+        return self.attempts[index]
+
+
+def _crash_once(item) -> None:
+    """The CRASH_ONCE fault (see there): a SIGKILL of this worker at its first report of the run."""
+    folder = os.environ.get(CRASH_ONCE)
+    if not folder:
+        return
+    try:
+        os.close(os.open(os.path.join(folder, "crashed"), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return  # this run's one crash has happened
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _ray_call(setup, log, index: int, task):
     run, function, initializer, initargs = setup
+    attempt = _ray().get(log.start.remote(index))
     if _this.run != run:  # Ray keeps its worker processes between runs: set up once per run
         _this.start(function, initializer, initargs, None, None, run)
     reports = []
-    _this.report = reports.append
-    return _call(index, task), reports
+
+    def keep(item):
+        reports.append(item)
+        _crash_once(item)
+
+    _this.report = keep
+    return _call(index, task), reports, attempt
 
 
-def _on_ray(tasks, workers, setup, progress):
+def _ray():
     try:
         import ray
     except ImportError:
         raise RuntimeError("the ray backend needs Ray: pip install 'drake_grasp[ray]' (or ray)") from None
+    return ray
+
+
+def connect_ray(workers: int, address: str | None = None):
+    """Ray, joined to the cluster at `address` (else $RAY_ADDRESS) or, with neither, started here
+    with `workers` CPUs (Ray refuses a CPU count for a cluster it joins); once per process."""
+    ray = _ray()
     if not ray.is_initialized():
-        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(num_cpus=1)(_ray_call)
+        address = address or os.environ.get("RAY_ADDRESS")
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    return ray
+
+
+def _on_ray(tasks, workers, setup, progress, address, retried):
+    ray = connect_ray(workers, address)
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    here = NodeAffinitySchedulingStrategy(node_id=ray.get_runtime_context().get_node_id(), soft=False)
+    log = ray.remote(num_cpus=0, scheduling_strategy=here)(AttemptLog).remote()
+    remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES, retry_exceptions=False)(_ray_call)
     shared = ray.put((uuid.uuid4().hex, *setup))
-    pending = [remote.remote(shared, index, task) for index, task in enumerate(tasks)]
-    while pending:
-        ready, pending = ray.wait(pending, num_returns=1)
-        result, reports = ray.get(ready[0])
-        for item in reports if progress is not None else ():
-            progress(item)
-        yield result
+    index_of = {remote.remote(shared, log, index, task): index for index, task in enumerate(tasks)}
+    pending = list(index_of)
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            result, reports, attempts = ray.get(ready[0])
+            for item in reports if progress is not None else ():
+                progress(item)
+            if attempts > 1 and retried is not None:
+                retried(index_of[ready[0]], attempts)
+            yield result
+    finally:
+        for ref in pending:  # the caller stopped early or a task failed: nothing runs on for nobody
+            ray.cancel(ref, force=True)
+        ray.kill(log)

@@ -17,6 +17,7 @@ from pydrake.systems.sensors import CameraConfig
 
 from drake_grasp import modalities, rig
 from drake_grasp.config_checks import check_yaml_kinds, first_non_finite, parse_yaml
+from drake_grasp.gelsight import sensor_file
 from drake_grasp.gelsight.optics import OpticsConfig
 
 # docs/hardware.md: WSG-50 grip force is settable 5-80 N (two-finger total, the force on the part).
@@ -99,6 +100,17 @@ class GelSightConfig:
     seed: int = 0  # picks the gel instances (tint, LED balance, blemishes, noise)
     # The camera (240 x 320 of the real sensor's 960 x 1280), LEDs, background and noise.
     optics: OpticsConfig = dc.field(default_factory=OpticsConfig)
+    # Which sensor: "hand-set" uses `optics` as given; another name of sensor_models.GELSIGHT_SENSORS
+    # (or a sensor file from `drake-grasp gelsight calibrate`) replaces all of `optics` but its image size.
+    sensor: str = "hand-set"
+
+    def resolved_optics(self) -> OpticsConfig:
+        return self.optics if self.sensor == "hand-set" else sensor_file.sensor_optics(self.sensor, self.optics)
+
+
+def gelsight_sensors(scenario) -> list:
+    """The named sensors (or sensor files) of the scenario's enabled GelSights."""
+    return [gel.sensor for gel in scenario.gelsights.values() if gel.enabled]
 
 
 def _gelsights() -> dict:
@@ -142,6 +154,12 @@ class ProcedureConfig:
     # touches anything during that move, so skipping it changes no contact; data collection
     # skips it by default for speed.
     simulate_transit: bool = False
+    # End the hold (Tc) once the object, the gripper and the fingers have been at rest for a
+    # window (drake_grasp/still_hold.py) rather than after the full hold_s: the rest of the hold
+    # would simulate a fixed point. It can change outcomes, so it is off unless a paired
+    # convergence study backs it (docs/decisions.md, "Collection speed: the profile and ending a
+    # still hold early").
+    end_still_hold: bool = False
 
 
 @dc.dataclass
@@ -209,6 +227,13 @@ class Scenario:
             if min(optics.height_px, optics.width_px) < 8 or max(optics.height_px, optics.width_px) > MAX_IMAGE_PX:
                 raise ValueError(f"gelsights.{name}.optics: image must be 8 x 8 to {MAX_IMAGE_PX} x {MAX_IMAGE_PX} px, "
                                  f"got {optics.height_px} x {optics.width_px}")
+            if gel.sensor != "hand-set":
+                from drake_grasp import sensor_models
+
+                try:
+                    sensor_models.gelsight_sensor_version(gel.sensor)
+                except ValueError as error:
+                    raise ValueError(f"gelsights.{name}.sensor: {error}") from None
             if gel.finger not in ("left", "right"):
                 raise ValueError(f"gelsights.{name}.finger must be left or right (the WSG's fingers), "
                                  f"got {gel.finger!r}")

@@ -24,12 +24,24 @@ SENSOR_MODELS = {
     # box (hollow past 1.5 mm), Gaussian blur; 2: the 6 mm box bonded at its mid-plane, the
     # compliant backing, the bonded-layer spreading (layer.py).
     "gelsight_mechanics": "2-bonded-layer",
-    # The GelSight's image formation: lights, background, noise (gelsight/renderer.py, optics.py).
+    # The GelSight's image formation: lights, background, noise (gelsight/renderer.py, optics.py),
+    # of the default named sensor (GELSIGHT_SENSORS below; a scenario may select another).
     "gelsight_optics": "1",
     # What the gel touches: the objects' tactile geometry. 1: the collision facets; 2: the smooth
     # generating shapes where a piece has one (gelsight/tactile_geometry.py).
     "tactile_geometry": "2-smooth-primitives",
 }
+# Named GelSight sensors a scenario selects (Scenario.gelsights.<name>.sensor): name -> (the
+# gelsight_optics version it records, its sensor file under drake_grasp/gelsight/sensors/ or None
+# for OpticsConfig's own defaults). "hand-set": the optics set by hand in gelsight/optics.py.
+# "taxim-ball-4mm": fitted by `drake-grasp gelsight calibrate` to 40 real presses of a 4 mm ball
+# (docs/contact-model.md, "Calibrated sensor": the data, the command, the date).
+GELSIGHT_SENSORS = {
+    "hand-set": ("1", None),
+    "taxim-ball-4mm": ("2-calibrated-taxim-ball-4mm", "taxim_ball_4mm.yaml"),
+}
+DEFAULT_GELSIGHT_SENSOR = "hand-set"
+assert GELSIGHT_SENSORS[DEFAULT_GELSIGHT_SENSOR][0] == SENSOR_MODELS["gelsight_optics"]
 # A dataset collected before sensor models were recorded (schema_version 1).
 UNRECORDED = "unrecorded (schema_version 1)"
 
@@ -38,9 +50,28 @@ class SensorModelMismatch(ValueError):
     """Data (or a model) made by different sensor-model versions, mixed without being allowed."""
 
 
-def current() -> dict:
-    """The sensor models of this drake_grasp, {name: version}."""
-    return dict(SENSOR_MODELS)
+def current(gelsight_sensors=()) -> dict:
+    """The sensor models of this drake_grasp, {name: version}; gelsight_sensors: the named GelSight
+    sensors a scenario uses (default: the default one)."""
+    record = dict(SENSOR_MODELS)
+    versions = sorted({gelsight_sensor_version(name) for name in gelsight_sensors})
+    if versions:
+        record["gelsight_optics"] = "+".join(versions)
+    return record
+
+
+def gelsight_sensor_version(name: str) -> str:
+    """The gelsight_optics version a named sensor (or a sensor file, "file:<sha256 prefix>") records."""
+    if name in GELSIGHT_SENSORS:
+        return GELSIGHT_SENSORS[name][0]
+    import hashlib
+    from pathlib import Path
+
+    path = Path(name)
+    if not path.is_file():
+        raise ValueError(f"unknown GelSight sensor {name!r}: expected one of {sorted(GELSIGHT_SENSORS)} or a "
+                         f"sensor file (drake-grasp gelsight calibrate --out FILE)")
+    return f"file:{hashlib.sha256(path.read_bytes()).hexdigest()[:12]}"
 
 
 def describe(record) -> str:

@@ -217,7 +217,7 @@ def _add_gelsights(builder, plant, scene_graph, scenario, wsg, object_body, text
                   if inspector.GetName(g).endswith(f"{side}_gel")]
         sensor = builder.AddNamedSystem(name, GelSightSensor(
             plant=plant, gel_geometry_id=gel, face_frame=plant.GetFrameByName(f"{side}_gel_face", wsg),
-            pad_spec=PadSpec(), optics=config.optics, textures=textures, smooth=smooth, seed=config.seed,
+            pad_spec=PadSpec(), optics=config.resolved_optics(), textures=textures, smooth=smooth, seed=config.seed,
             side=side))
         builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
         builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())

@@ -28,6 +28,7 @@ from drake_grasp.station import (
     build_station,
     gel_geometry_ids,
 )
+from drake_grasp.still_hold import StillnessWatch
 
 # The label (the paper's, made physical): lifted by at least 80% of the commanded lift with both
 # gels still touching the object at the end of the hold.
@@ -84,6 +85,10 @@ class GraspWorld:
         self.station = build_station(scenario, meshcat=meshcat)
         self.simulate_transit = (scenario.procedure.simulate_transit if simulate_transit is None
                                  else simulate_transit)
+        self.end_still_hold = scenario.procedure.end_still_hold
+        # Called with this world once, when a hold first becomes still (finish_hold); the hold goes
+        # on unless end_still_hold ends it there: what a paired convergence study compares.
+        self.on_still = None
         self.grasp_frame = self.station.plant.GetFrameByName("grasp_center")
         builder = DiagramBuilder()
         builder.AddNamedSystem("station", self.station.diagram)
@@ -225,6 +230,27 @@ class GraspWorld:
 
             state = self.advance_until(stop, t_max)
         return state
+
+    def finish_hold(self, t_max: float) -> GraspState:
+        """From a lifted grasp (mode LIFT) to Tc: the end of the hold, or, with the scenario's
+        procedure.end_still_hold, the moment the hold is still (drake_grasp/still_hold.py)."""
+        watch, reported, ended = None, False, False
+
+        def stop(s):
+            nonlocal watch, reported, ended
+            if s.mode in TERMINAL_MODES or ended:
+                return True
+            if s.mode != Mode.HOLD or reported or not (self.end_still_hold or self.on_still is not None):
+                return False
+            watch = watch or StillnessWatch(self.station, s.mode_start_s)
+            if not watch.still(self.context):
+                return False
+            reported, ended = True, self.end_still_hold  # once; the hold ends here or goes on
+            if self.on_still is not None:
+                self.on_still(self)
+            return ended
+
+        return self.advance_until(stop, t_max)
 
     # ---- measurements ----
 

@@ -137,6 +137,16 @@ gelsights:
       blemish_strength_max: 0.35
       noise_sigma_dn: 2.0
       noise_sigma_jitter: 0.25
+      led_elevations_deg: []
+      response_exponent: 1.0
+      response_white_dn: 255.0
+      surface_blur_m: 0.0
+      shadow_strength: 0.0
+      shadow_softness_m: 0.0001
+      frame_offset_sigma_dn: 0.0
+      structured_noise_sigma_dn: 0.0
+      structured_noise_length_m: 0.001
+    sensor: hand-set
   gelsight_right:
     finger: right
     enabled: true
@@ -167,9 +177,20 @@ gelsights:
       blemish_strength_max: 0.35
       noise_sigma_dn: 2.0
       noise_sigma_jitter: 0.25
+      led_elevations_deg: []
+      response_exponent: 1.0
+      response_white_dn: 255.0
+      surface_blur_m: 0.0
+      shadow_strength: 0.0
+      shadow_softness_m: 0.0001
+      frame_offset_sigma_dn: 0.0
+      structured_noise_sigma_dn: 0.0
+      structured_noise_length_m: 0.001
+    sensor: hand-set
 procedure:
   lift_m: 0.1
   hold_s: 2.0
   simulate_transit: false
+  end_still_hold: false
 compensate_arm_gravity: true
 seed: 0

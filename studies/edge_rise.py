@@ -7,14 +7,15 @@ its no-contact frame `f0`, hand-annotated centres and a scale of 0.1245 mm/px (O
 `calibs/dataPack.npz`, CC BY 4.0, Gao et al.; the data from Si and Yuan's Taxim; the project does
 not ship it: docs/contact-model.md, "Elastomer spreading", says where to get it).
 
-The measure, the same for both: the difference image's magnitude (the sum over channels of
-|frame - no-contact frame|, DN) is averaged over rings of one pixel about the imprint's centre,
-the far field (the median beyond 2.5 ball radii) is subtracted, and the edge rise is the radial
-distance over which that profile falls from 90% to 10% of its peak, taking the outermost
-crossings (mm). A sharp step has a rise of about one pixel; a gel that spreads its deformation
-(a thick, soft layer) shows a wide one. The simulated ball is the project's probe scene
-(`drake_grasp/gelsight/probe.py`) pressed to each of `--depths` mm, rendered at `--size`; the
-real presses are not depth-labelled, so the table gives the simulated rise at several depths.
+The measure, the same for both (drake_grasp/gelsight/presses.py, which also loads the press
+file): the difference image's magnitude (the sum over channels of |frame - no-contact frame|, DN)
+is averaged over rings of one pixel about the imprint's centre, the far field (the median beyond
+2.5 ball radii) is subtracted, and the edge rise is the radial distance over which that profile
+falls from 90% to 10% of its peak, taking the outermost crossings (mm). A sharp step has a rise
+of about one pixel; a gel that spreads its deformation (a thick, soft layer) shows a wide one.
+The simulated ball is the project's probe scene (`drake_grasp/gelsight/probe.py`) pressed to
+each of `--depths` mm, rendered at `--size`; the real presses are not depth-labelled, so the
+table gives the simulated rise at several depths.
 """
 
 import argparse
@@ -22,51 +23,27 @@ import sys
 
 import numpy as np
 
+from drake_grasp.gelsight.presses import (  # noqa: F401 (radial_profile: tests)
+    edge_rise_mm,
+    imprint_centre_px,
+    load_presses,
+    magnitude,
+    radial_profile,
+)
+
 BALL_RADIUS_M = 0.002
 REAL_MM_PER_PX = 0.1245
 
 
-def radial_profile(diff: np.ndarray, centre_xy, mm_per_px: float):
-    """(r_mm, mean |diff| in rings of one pixel) about centre_xy = (x, y) in pixels."""
-    h, w = diff.shape
-    y, x = np.mgrid[0:h, 0:w]
-    r_px = np.hypot(x + 0.5 - centre_xy[0], y + 0.5 - centre_xy[1])
-    ring = r_px.astype(int)
-    sums = np.bincount(ring.ravel(), weights=diff.ravel())
-    counts = np.bincount(ring.ravel())
-    keep = counts > 0
-    return (np.flatnonzero(keep) + 0.5) * mm_per_px, sums[keep] / counts[keep]
-
-
-def edge_rise_mm(r_mm: np.ndarray, profile: np.ndarray, far_from_mm: float) -> float:
-    """10-90% fall of the profile's outer edge (the module docstring), mm; nan without a signal."""
-    far = r_mm >= far_from_mm
-    profile = profile - (np.median(profile[far]) if far.any() else 0.0)
-    peak = float(profile[~far].max()) if (~far).any() else 0.0
-    if not peak > 0:
-        return float("nan")
-    inside = ~far
-
-    def outermost(level):
-        above = np.flatnonzero(inside & (profile >= level * peak))
-        return float(r_mm[above[-1]]) if len(above) else float("nan")
-
-    return outermost(0.1) - outermost(0.9)
-
-
-def magnitude(frame, reference) -> np.ndarray:
-    return np.abs(frame.astype(float) - reference.astype(float)).sum(axis=2)
-
-
 def real_rises(path) -> np.ndarray:
-    data = np.load(path)  # plain arrays: no pickle (numpy refuses object arrays by default)
-    f0, imgs, centres = data["f0"], data["imgs"], data["touch_center"]
-    if imgs.ndim != 4 or imgs.shape[1:] != f0.shape:
-        raise ValueError(f"{path}: expected imgs (N, H, W, 3) matching f0 {f0.shape}, got {imgs.shape}")
+    presses = load_presses(path)
+    centres = presses.centres_px
+    if centres is None:
+        centres = [imprint_centre_px(magnitude(img, presses.background)) for img in presses.images]
     far = 2.5 * BALL_RADIUS_M * 1e3
     out = []
-    for img, (cx, cy) in zip(imgs, centres):
-        r, p = radial_profile(magnitude(img, f0), (cx, cy), REAL_MM_PER_PX)
+    for img, (cx, cy) in zip(presses.images, centres):
+        r, p = radial_profile(magnitude(img, presses.background), (cx, cy), REAL_MM_PER_PX)
         out.append(edge_rise_mm(r, p, far))
     return np.array(out)
 

@@ -26,3 +26,19 @@ def fast_scenario_yaml(fast_scenario_file) -> str:
     """The fast test scenario's YAML text: for plans that carry their scenario (`scenario_yaml=`)
     and for `load_scenario(data=...)`."""
     return fast_scenario_file.read_text()
+
+
+@pytest.fixture(scope="session")
+def tiny_tactile_vision_run(tmp_path_factory):
+    """(data, run): a tactile + vision network trained for one epoch on synthetic data of the fast
+    scenario's image sizes, for the tests that put a real model in the loop."""
+    from training.config import load_config
+    from training.synthetic import write_synthetic_dataset
+    from training.train import train
+
+    data = write_synthetic_dataset(tmp_path_factory.mktemp("data"), trials=16, objects=4, seed=2,
+                                   rgb_shape=(36, 64), depth_shape=(53, 64), gelsight_shape=(48, 64))
+    run = tmp_path_factory.mktemp("run")
+    train(data_dir=data, variant="tactile_vision", out_dir=run, config=load_config("tiny", ["train.epochs=1"]),
+          progress=False)
+    return data, run

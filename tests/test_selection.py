@@ -294,27 +294,14 @@ def test_elite_gaussian_averages_phi_on_the_half_turn_circle():
 
 # ---- the real model path ----------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    from training.config import load_config
-    from training.synthetic import write_synthetic_dataset
-    from training.train import train
 
-    data = write_synthetic_dataset(tmp_path_factory.mktemp("data"), trials=16, objects=4, seed=2,
-                                   rgb_shape=(36, 64), depth_shape=(53, 64), gelsight_shape=(48, 64))
-    run = tmp_path_factory.mktemp("run")
-    train(data_dir=data, variant="tactile_vision", out_dir=run, config=load_config("tiny", ["train.epochs=1"]),
-          progress=False)
-    return data, run
-
-
-def test_model_inputs_are_the_training_evaluation_inputs(tiny_run):
+def test_model_inputs_are_the_training_evaluation_inputs(tiny_tactile_vision_run):
     from drake_grasp.dataset import Dataset
     from training.dataset import GraspDataset, valid_trials
     from training.models import VARIANTS
     from training.scorer import ModelScorer, model_inputs
 
-    data, run = tiny_run
+    data, run = tiny_tactile_vision_run
     scorer = ModelScorer.from_run(run, "cpu")
     store = Dataset(data)
     trial = int(valid_trials(store)[0])
@@ -333,11 +320,11 @@ def test_model_inputs_are_the_training_evaluation_inputs(tiny_run):
     assert 0.0 <= probability <= 1.0 and scorer.calls == 1
 
 
-def test_the_real_model_runs_in_the_loop(tiny_run, fast_scenario_yaml, tmp_path):
+def test_the_real_model_runs_in_the_loop(tiny_tactile_vision_run, fast_scenario_yaml, tmp_path):
     from drake_grasp.selection.runner import EvaluationPlan, Scheme, evaluate, read_outcomes
     from training.scorer import CHECKPOINTS
 
-    _, run = tiny_run
+    _, run = tiny_tactile_vision_run
     plan = EvaluationPlan(object_ids=(_rigid_object(),), trials_per_object=1, seed=5,
                           scenario_yaml=fast_scenario_yaml)
     scheme = Scheme(str(run), threshold=0.0, max_attempts=2, loader=CHECKPOINTS)
@@ -351,13 +338,13 @@ def test_the_real_model_runs_in_the_loop(tiny_run, fast_scenario_yaml, tmp_path)
     assert evaluate(plan, scheme, tmp_path, progress=False) == summary
 
 
-def test_a_model_scheme_gets_its_scorer_from_an_injected_loader_that_pickles(tiny_run):
+def test_a_model_scheme_gets_its_scorer_from_an_injected_loader_that_pickles(tiny_tactile_vision_run):
     """The selection package never imports training: a scheme is handed the loader, and spawned
     workers receive it with the scheme."""
     from drake_grasp.selection.runner import Scheme
     from training.scorer import CHECKPOINTS, CheckpointLoader
 
-    _, run = tiny_run
+    _, run = tiny_tactile_vision_run
     with pytest.raises(ValueError, match="loader"):
         Scheme(str(run))
     with pytest.raises(FileNotFoundError, match="checkpoint.safetensors"):

@@ -72,6 +72,14 @@ def test_the_small_scale_fits_its_budget_at_the_measured_rates():
     assert sum(seconds.values()) < 45 * 60
 
 
+def test_the_small_scale_takes_the_most_table2_trials_its_budget_allows():
+    # Sized by power within the time limit (scales.py): one more trial per held-out object would
+    # take the study past 45 minutes at the measured rates.
+    small = get_scale("small")
+    more = get_scale("small", trials_per_object=small.trials_per_object + 1)
+    assert sum(estimate_seconds(more, "cpu", workers=2, cuda=False).values()) > 45 * 60
+
+
 def test_binned_success_rates_and_errors():
     values = np.repeat(np.arange(6.0), 10)
     labels = (values >= 3).astype(float)
@@ -173,8 +181,8 @@ def test_the_success_within_k_figure_draws_each_schemes_curve(tmp_path):
 def test_the_scales_state_what_their_table2_can_detect():
     small = get_scale("small")
     text = power_summary("small", len(resolve_object_ids(small.heldout)) * small.trials_per_object)
-    assert text.startswith("The small scale's 24 paired Table 2 trials per comparison detect a difference in "
-                           "success of 42 points or more") and "15 points needs 176 paired trials" in text
+    assert text.startswith("The small scale's 36 paired Table 2 trials per comparison detect a difference in "
+                           "success of 34 points or more") and "15 points needs 176 paired trials" in text
     assert "too few to detect any difference" in power_summary("smoke", 2)
 
 

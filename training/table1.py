@@ -38,8 +38,9 @@ from training.calibration import ECE_BINS, calibration_error, pooled_confident, 
 from training.config import threads_per_job
 from training.dataset import valid_trials
 from training.evaluate import chance_accuracy, mean_and_stderr
+from training.launch import IN_PROCESS, TrainLauncher, launch
 from training.splits import object_splits
-from training.train import METRICS, missing_inputs, train
+from training.train import METRICS, missing_inputs
 
 ROWS = (  # (label in the paper, key)
     ("Tactile + vision", "tactile_vision"),
@@ -82,15 +83,16 @@ def cached_indentation(data_dir, trials, out_dir: Path, num_workers: int) -> np.
 
 
 def run_table1(*, data_dir, out_dir, config, networks=NETWORKS, progress: bool = True,
-               allow_mixed_sensors: bool = False) -> dict:
+               allow_mixed_sensors: bool = False, launcher: TrainLauncher = IN_PROCESS) -> dict:
     """Trains and tests every row over config.evaluate.splits object-wise splits; returns table1.json.
-    A dataset whose shards come from different sensor models is refused unless allow_mixed_sensors."""
+    A dataset whose shards come from different sensor models is refused unless allow_mixed_sensors.
+    `launcher`: how each network is trained (training/launch.py; torchrun: in N processes each)."""
     with output_lock(out_dir, "table1"):
         return _run_table1(data_dir=data_dir, out_dir=Path(out_dir), config=config, networks=networks,
-                           progress=progress, allow_mixed_sensors=allow_mixed_sensors)
+                           progress=progress, allow_mixed_sensors=allow_mixed_sensors, launcher=launcher)
 
 
-def _run_table1(*, data_dir, out_dir: Path, config, networks, progress, allow_mixed_sensors) -> dict:
+def _run_table1(*, data_dir, out_dir: Path, config, networks, progress, allow_mixed_sensors, launcher) -> dict:
     start = time.perf_counter()
     store = Dataset(data_dir)
     store.check_sensor_models(allow_mixed=allow_mixed_sensors)
@@ -142,7 +144,8 @@ def _run_table1(*, data_dir, out_dir: Path, config, networks, progress, allow_mi
                                  train_trials=split.train_trials, test_trials=split.test_trials,
                                  seed=config.train.seed + split.index, allow_mixed_sensors=allow_mixed_sensors,
                                  extra={"split": split.summary(), "config_dict": config.to_dict()}))
-    _run_jobs(jobs, config, cache_dir=out_dir / "resize_cache" if cache is not None else None, progress=progress)
+    _run_jobs(jobs, config, cache_dir=out_dir / "resize_cache" if cache is not None else None, progress=progress,
+              launcher=launcher)
     runs = {variant: [] for variant in networks}
     for split in splits:
         for variant in networks:
@@ -213,21 +216,25 @@ def untrainable(store: Dataset, networks) -> dict:
     return {variant: names for variant, names in missing.items() if names}
 
 
-def _run_job(job: dict, cache_dir, progress: bool) -> str:
+def _run_job(job: dict, cache_dir, progress: bool, launcher: TrainLauncher = IN_PROCESS) -> str:
     if progress:
         print(f"training {job['variant']} (split {job['extra']['split']['split']}) on "
               f"{len(job['train_trials'])} trials", flush=True)
     cache = None
     if cache_dir is not None:
         cache = ResizedCache(cache_dir)
-    metrics = train(**job, cache=cache, progress=progress)
+    metrics = launch({**job, "cache": cache}, launcher, progress=progress)
     return f"{job['variant']} split {job['extra']['split']['split']}: test accuracy {metrics['test_accuracy']:.3f}"
 
 
-def _run_jobs(jobs: list, config, *, cache_dir, progress: bool) -> None:
+def _run_jobs(jobs: list, config, *, cache_dir, progress: bool, launcher: TrainLauncher = IN_PROCESS) -> None:
     """The training runs, one after another, or config.evaluate.jobs at a time in spawned
     processes that share the cores (each with config.train.threads torch threads, or cores / jobs
-    when that is 0; loading in-process)."""
+    when that is 0; loading in-process). With torchrun, one after another, each in its N processes."""
+    if launcher.name == "torchrun":
+        for job in jobs:
+            _run_job(job, cache_dir, progress, launcher)
+        return
     together = config.evaluate.jobs > 1 and len(jobs) > 1
     if together:
         threads = threads_per_job(config.train, config.evaluate.jobs, os.cpu_count() or 1)

@@ -1,5 +1,9 @@
 """Running a collection: shards of trials over drake_grasp.pool (processes or Ray), resumable, deterministic.
 
+Workers simulate a shard and return its file's bytes with their SHA-256; the collector alone
+writes shards and manifest (so a Ray cluster needs no shared filesystem, and a worker on a node
+that dies takes nothing half-written with it).
+
 Trial i uses object `object_ids[(i // shard_size) % len(object_ids)]`, so every shard holds one
 object and a worker builds one station per shard; its randomness comes from (seed, i) alone
 (TrialSpec), so the dataset is the same for any number of workers or backend.
@@ -30,13 +34,14 @@ from drake_grasp.dataset.schema import (
     SENSOR_MODELS_ATTR,
     DatasetError,
     read_manifest,
+    shard_bytes,
     verify_shard,
     write_manifest,
-    write_shard,
+    write_shard_bytes,
 )
 from drake_grasp.locking import output_lock
 from drake_grasp.pool import exit_if_orphaned, report, run_tasks, worker_state
-from drake_grasp.scenario import Scenario, load_scenario
+from drake_grasp.scenario import Scenario, gelsight_sensors, load_scenario
 
 DEFAULT_SHARD_SIZE = 16
 
@@ -97,7 +102,12 @@ class CollectionPlan:
         scenario_hash = hashlib.sha256(self.scenario_yaml.encode()).hexdigest()[:16]
         return {"object_ids": list(self.object_ids), "seed": self.seed, "shard_size": self.shard_size,
                 "scenario_hash": scenario_hash, "software_version": __version__,
-                SENSOR_MODELS_ATTR: sensor_models.current()}
+                SENSOR_MODELS_ATTR: self.sensor_models()}
+
+    def sensor_models(self) -> dict:
+        """What the scenario's sensors record (drake_grasp/sensor_models.py): its GelSight sensor included."""
+        scenario = load_scenario(data=self.scenario_yaml) if self.scenario_yaml else Scenario()
+        return sensor_models.current(gelsight_sensors(scenario))
 
 
 def resolved_scenario_hash(scenario_yaml: str) -> str:
@@ -127,33 +137,36 @@ def _world_for(plan: CollectionPlan, object_id: str):
     return state["world"]
 
 
-def run_shard(plan: CollectionPlan, out_dir: str, shard: int) -> dict:
-    """Simulates one shard's trials and writes it atomically; returns its manifest entry."""
+def simulate_shard(plan: CollectionPlan, shard: int) -> tuple:
+    """Simulates one shard's trials; returns (its manifest entry, its HDF5 file's bytes). It
+    writes nothing: on a cluster this runs on a node with its own disk, and the collector alone
+    writes the dataset (write_shard_entry)."""
     trials = plan.shard_trials(shard)
     world = _world_for(plan, plan.object_for_trial(trials.start))
     records = []
     for i in trials:
-        exit_if_orphaned()  # the collector was killed: stop rather than write an orphan shard
+        exit_if_orphaned()  # the collector was killed: stop rather than simulate for nobody
         spec = TrialSpec(index=i, dataset_seed=plan.seed, object_id=plan.object_for_trial(i),
                          gel_generation=gel_generations(plan.seed, i))
         record = world.run(spec)
         records.append(record)
         report((record.valid, record.label))
-    name = f"shard-{shard:06d}.h5"
     attrs = {"software_version": __version__, "dataset_seed": plan.seed, "first_trial": trials.start,
-             "scenario_hash": plan.identity()["scenario_hash"], SENSOR_MODELS_ATTR: sensor_models.current()}
-    write_start = time.perf_counter()
-    digest = write_shard(Path(out_dir) / name, records, image_shapes=world.image_shapes(), attrs=attrs)
-    return {"file": name, "first": trials.start, "count": len(trials), "sha256": digest,
-            "valid": sum(r.valid for r in records), "successes": sum(r.label == 1 for r in records),
-            "wall_s": sum(r.timings["wall_s"] for r in records),
-            "render_s": sum(r.timings.get("render_s", 0.0) for r in records),
-            "write_s": time.perf_counter() - write_start}
+             "scenario_hash": plan.identity()["scenario_hash"], SENSOR_MODELS_ATTR: plan.sensor_models()}
+    encode_start = time.perf_counter()
+    data = shard_bytes(records, image_shapes=world.image_shapes(), attrs=attrs)
+    entry = {"file": f"shard-{shard:06d}.h5", "first": trials.start, "count": len(trials),
+             "sha256": hashlib.sha256(data).hexdigest(), "valid": sum(r.valid for r in records),
+             "successes": sum(r.label == 1 for r in records), "wall_s": sum(r.timings["wall_s"] for r in records),
+             "cpu_s": sum(r.timings["cpu_s"] for r in records),
+             "render_s": sum(r.timings.get("render_s", 0.0) for r in records),
+             "write_s": time.perf_counter() - encode_start}  # the collector adds its writing time
+    return entry, data
 
 
-def _run_shard_task(args):
-    plan, out_dir, shard = args
-    return shard, run_shard(plan, out_dir, shard)
+def _simulate_shard_task(args):
+    plan, shard = args
+    return (shard, *simulate_shard(plan, shard))
 
 
 # ---- collector side ----------------------------------------------------------------------
@@ -192,9 +205,12 @@ def pending_shards(out_dir: Path, plan: CollectionPlan, manifest: dict) -> list:
     return todo
 
 
-def collect(out_dir, plan: CollectionPlan, *, workers: int | None = None, backend: str = "local",
+def collect(out_dir, plan: CollectionPlan, *, workers: int | None = None, backend="local",
             progress: bool = True) -> dict:
-    """Simulates the plan's missing shards into `out_dir` (holding its lock); returns the manifest."""
+    """Simulates the plan's missing shards into `out_dir` (holding its lock); returns the manifest.
+    `backend`: drake_grasp.pool's (a name or a Backend: this machine's processes, or Ray). The
+    workers return their shards and this process writes them, so no worker needs `out_dir`.
+    A shard Ray had to retry (its worker or node died) says so in its entry ("attempts")."""
     if workers is not None and workers < 1:
         raise ValueError(f"--workers must be positive, got {workers}")
     with output_lock(out_dir, "collect"):
@@ -211,15 +227,34 @@ def _collect(out_dir: Path, plan: CollectionPlan, *, workers, backend, progress)
     workers = workers or os.cpu_count() or 1
     done_trials = sum(e["count"] for e in manifest["shards"].values())
     bar = _Progress(total=plan.trials, initial=done_trials, enabled=progress)
-    tasks = [(plan, str(out_dir), shard) for shard in todo]
-    results = run_tasks(_run_shard_task, tasks, workers=workers, progress=bar.put, backend=backend)
+    retried = {}
+    results = run_tasks(_simulate_shard_task, [(plan, shard) for shard in todo], workers=workers,
+                        progress=bar.put, backend=backend,
+                        retried=lambda index, attempts: retried.__setitem__(todo[index], attempts))
     try:
-        for shard, entry in results:
+        for shard, entry, data in results:
+            write_shard_entry(out_dir, entry, data)
+            if shard in retried:  # a worker or node died under it: its trials were simulated again, once
+                entry["attempts"] = retried[shard]
+                bar.note(f"collect: shard {shard} ({entry['file']}) was retried: {retried[shard]} attempts "
+                         f"(its first worker or node died); kept once")
             manifest["shards"][str(shard)] = entry
             write_manifest(out_dir, manifest)
     finally:
         bar.close()
     return manifest
+
+
+def write_shard_entry(out_dir: Path, entry: dict, data: bytes) -> None:
+    """Writes a shard a worker returned into the dataset (before the manifest lists it), checking
+    that its bytes are those the worker hashed, and adds the time it took to the entry."""
+    start = time.perf_counter()
+    digest = write_shard_bytes(out_dir / entry["file"], data, entry["count"])
+    if digest != entry["sha256"]:
+        (out_dir / entry["file"]).unlink(missing_ok=True)
+        raise DatasetError(f"{entry['file']}: the shard arrived damaged (SHA-256 {digest[:12]}, its worker "
+                           f"hashed {entry['sha256'][:12]}); run the same command again to simulate it again")
+    entry["write_s"] += time.perf_counter() - start
 
 
 class _Progress:
@@ -237,6 +272,10 @@ class _Progress:
         self._bar.update(1)
         if self._valid:
             self._bar.set_postfix(success=f"{self._success / self._valid:.0%}")
+
+    def note(self, text: str):
+        """A line above the bar (printed with or without one)."""
+        tqdm.write(text)
 
     def close(self):
         self._bar.close()

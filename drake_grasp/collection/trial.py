@@ -18,7 +18,7 @@ import numpy as np
 from drake_grasp import modalities
 from drake_grasp.classifier import as_array
 from drake_grasp.collection.planner import CollectionDraw, CylinderGraspPlanner
-from drake_grasp.controllers import TERMINAL_MODES, Mode
+from drake_grasp.controllers import Mode
 from drake_grasp.dataset.schema import TrialRecord
 from drake_grasp.objects import load_object_model
 from drake_grasp.rig import collection_placement  # where the object is put back
@@ -62,7 +62,7 @@ class CollectionWorld:
     # ---- one trial ----
 
     def run(self, spec: TrialSpec) -> TrialRecord:
-        wall_start = time.perf_counter()
+        wall_start, cpu_start = time.perf_counter(), time.process_time()
         record = self._blank_record(spec)
         try:
             # Noise stream per snapshot: a function of the trial alone (3 per trial: Ta, Tb, Tc).
@@ -74,6 +74,8 @@ class CollectionWorld:
             record.images = {}
         record.timings["sim_s"] = float(self.world.context.get_time())
         record.timings["wall_s"] = time.perf_counter() - wall_start
+        # This process's CPU time (not stored in the shard: benchmarks on a shared machine read it).
+        record.timings["cpu_s"] = time.process_time() - cpu_start
         return record
 
     def _run_phases(self, record: TrialRecord):
@@ -92,7 +94,7 @@ class CollectionWorld:
         q = X_WG_tb.rotation().ToQuaternion()
         record.gripper_pose_tb = np.r_[X_WG_tb.translation(), q.w(), q.x(), q.y(), q.z()]
         record.gripper_width_tb, record.gripper_force_tb = world.gripper_reading()
-        world.advance_until(lambda s: s.mode in TERMINAL_MODES, TRIAL_TIMEOUT_S)  # the end of HOLD: Tc
+        world.finish_hold(TRIAL_TIMEOUT_S)  # the end of HOLD: Tc
         self._snapshot(record, "tc", snapshot=2)
         X_WG_tc, X_WO_tc = world.grasp_pose(), world.object_pose()
         record.lift_height_m, success, _ = world.lift_outcome(X_WO_tb)

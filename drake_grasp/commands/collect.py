@@ -3,7 +3,7 @@
 import json
 
 from drake_grasp.commands import command_parser
-from drake_grasp.commands.options import add_option, add_options, check_workers
+from drake_grasp.commands.options import add_option, add_options, backend_of, check_workers
 
 # What the commands run is imported inside them: the CLI imports every command module to build
 # its parser, and `drake-grasp --help` should not wait for pydrake and the object library.
@@ -17,7 +17,7 @@ def register(subparsers):
     add_option(parser, "workers")
     add_option(parser, "out", help="dataset directory")
     add_option(parser, "seed", help="dataset seed (default %(default)s)")
-    parser.add_argument("--backend", choices=["local", "ray"], default="local")
+    add_options(parser, "backend", "ray-address")
     parser.add_argument("--shard-size", type=int, default=None, help="trials per shard (default 16)")
     add_options(parser, "scenario", "no-progress")
 
@@ -44,6 +44,7 @@ def run_collect(args) -> int:
     from drake_grasp.scenario import Scenario, load_scenario
 
     check_workers(args.workers)
+    backend = backend_of(args)
     scenario_yaml = ""
     if args.scenario:
         scenario_yaml = yaml_dump_typed(load_scenario(args.scenario), schema=Scenario)
@@ -51,12 +52,15 @@ def run_collect(args) -> int:
                           shard_size=DEFAULT_SHARD_SIZE if args.shard_size is None else args.shard_size,
                           scenario_yaml=scenario_yaml)
     print(plan.coverage_note(), flush=True)
-    manifest = collect(args.out, plan, workers=args.workers, backend=args.backend, progress=not args.no_progress)
+    manifest = collect(args.out, plan, workers=args.workers, backend=backend, progress=not args.no_progress)
     done = sum(entry["count"] for entry in manifest["shards"].values())
     successes = sum(entry["successes"] for entry in manifest["shards"].values())
     valid = sum(entry["valid"] for entry in manifest["shards"].values())
     rate = f"{successes / valid:.1%}" if valid else "n/a"
     print(f"{args.out}: {done} trials ({valid} valid), success rate {rate}")
+    retried = [entry["file"] for entry in manifest["shards"].values() if entry.get("attempts", 1) > 1]
+    if retried:
+        print(f"retried after a worker or node died (each kept once): {', '.join(sorted(retried))}")
     return 0
 
 

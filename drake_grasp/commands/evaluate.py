@@ -4,6 +4,7 @@
     drake-grasp evaluate --model RUN|baseline --objects heldout --trials-per-object 10 --out DIR
                          [--workers K] [--proposer random|cem] [--threshold 0.9] [--max-attempts 50]
                          [--seed 0] [--device cpu|cuda|auto] [--scenario FILE] [--meshcat] [--json]
+                         [--backend local|ray] [--ray-address ADDR]
     drake-grasp table2 --models RUN1,RUN2,... --out DIR [--proposers random,cem] [same options]
 """
 
@@ -12,7 +13,7 @@ import os
 import sys
 
 from drake_grasp.commands import command_parser
-from drake_grasp.commands.options import add_option, add_options, check_workers
+from drake_grasp.commands.options import add_option, add_options, backend_of, check_workers
 from drake_grasp.commands.train import add_mixed_sensors_option
 from drake_grasp.selection.proposers import PROPOSERS
 
@@ -26,7 +27,7 @@ def _common(parser):
     """The options `evaluate` and `table2` share: what is grasped, how, and where it goes."""
     add_option(parser, "objects", default="heldout")
     parser.add_argument("--trials-per-object", type=int, default=10, help="trials per object (default 10, the paper's)")
-    add_options(parser, "out", "workers")
+    add_options(parser, "out", "workers", "backend", "ray-address")
     add_option(parser, "seed", help="placements and proposals; the same seed pairs schemes trial by trial "
                                     "(default %(default)s)")
     add_options(parser, "threshold", "max-attempts", "device", "scenario", "no-progress")
@@ -83,7 +84,7 @@ def run_evaluate(args) -> int:
     evaluation.json and trials.jsonl to --out."""
     from drake_grasp.selection.runner import Scheme, evaluate
 
-    plan = _plan(args)
+    plan, backend = _plan(args), backend_of(args)
     scheme = Scheme(args.model, proposer=args.proposer, threshold=args.threshold, max_attempts=args.max_attempts,
                     device=args.device, reobserve=not args.no_reobserve,
                     loader=_loader([args.model], args.allow_mixed_sensors))
@@ -94,7 +95,7 @@ def run_evaluate(args) -> int:
         meshcat = StartMeshcat()
         print(f"meshcat: {meshcat.web_url()}", file=sys.stderr)
     summary = evaluate(plan, scheme, args.out, workers=args.workers or 1, progress=not args.no_progress,
-                       meshcat=meshcat)
+                       meshcat=meshcat, backend=backend)
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -113,7 +114,7 @@ def run_table2(args) -> int:
     schemes are reused)."""
     from drake_grasp.selection.table2 import run_table2 as run
 
-    plan = _plan(args)
+    plan, backend = _plan(args), backend_of(args)
     models = [m.strip() for m in args.models.split(",") if m.strip()]
     if not models:
         raise ValueError("--models is empty")
@@ -123,7 +124,8 @@ def run_table2(args) -> int:
         raise ValueError(f"--proposers: unknown {unknown or 'none given'} (known: {', '.join(PROPOSERS)})")
     result = run(models, plan, args.out, loader=_loader(models, args.allow_mixed_sensors), proposers=proposers,
                  threshold=args.threshold, max_attempts=args.max_attempts, device=args.device,
-                 workers=args.workers or 1, progress=not args.no_progress, reobserve=not args.no_reobserve)
+                 workers=args.workers or 1, progress=not args.no_progress, reobserve=not args.no_reobserve,
+                 backend=backend)
     print(open(os.path.join(args.out, "table2.md")).read(), end="")
     print(f"{result['seconds'] / 60:.1f} min; wrote {args.out}/table2.md, table2.json, table2.png")
     return 0

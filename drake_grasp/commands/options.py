@@ -13,6 +13,7 @@ so a flag has one spelling, type and default in every command, and a default the
 import os
 
 from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD
+from drake_grasp.pool import BACKENDS, Backend
 
 # Light imports only: every command module imports this to build the parser, and `drake-grasp
 # --help` must not load torch (tests/test_training_train.py checks it).
@@ -27,6 +28,12 @@ OPTIONS = {
     "workers": dict(type=int, default=os.cpu_count() or 1,
                     help="simulation processes (default: one per core); results do not depend on it"),
     "seed": dict(type=int, default=0, help="seed (default %(default)s)"),
+    "backend": dict(choices=BACKENDS, default="local",
+                    help="local: this machine's processes; ray: Ray's workers, on the cluster of --ray-address "
+                         "(or $RAY_ADDRESS), else a local Ray (default %(default)s); results do not depend on it"),
+    "ray-address": dict(default=None, metavar="ADDR",
+                        help="the Ray cluster to join with --backend ray (`ray start --head` prints it; "
+                             "default $RAY_ADDRESS); its nodes need this drake_grasp installed, not a shared disk"),
     "device": dict(default="cpu", help="where the models run: cpu | cuda | auto (default %(default)s)"),
     # Training configuration (training/config.py).
     "config": dict(default="auto", help="cpu, gpu, or a YAML file (see training/config.py); default auto: gpu "
@@ -61,3 +68,8 @@ def check_workers(workers) -> None:
     """--workers must be positive: argparse takes 0 or a negative count as an int."""
     if workers is not None and workers <= 0:
         raise ValueError(f"--workers must be positive, got {workers}")
+
+
+def backend_of(args) -> Backend:
+    """The pool backend of --backend and --ray-address (an address without --backend ray is an error)."""
+    return Backend(args.backend, args.ray_address)

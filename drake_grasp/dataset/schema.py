@@ -150,9 +150,14 @@ def write_shard(path: Path, records: list, *, image_shapes: dict, attrs: dict) -
     it crashed the process (a segmentation fault in H5Dclose, h5py 3.16, errno 28), where a
     plain write is a StorageError naming the path and the space needed. The free space is
     checked first, so a shard that cannot fit costs no partial file."""
+    return write_shard_bytes(path, shard_bytes(records, image_shapes=image_shapes, attrs=attrs), len(records))
+
+
+def write_shard_bytes(path: Path, data: bytes, trials: int) -> str:
+    """Writes a shard's file image (shard_bytes) to `path` as write_shard does; returns its SHA-256.
+    The collector writes the shards its workers returned this way (collection/runner.py)."""
     path = Path(path)
-    data = shard_bytes(records, image_shapes=image_shapes, attrs=attrs)
-    storage.require_space(path, len(data), f"its {len(records)} trials")
+    storage.require_space(path, len(data), f"its {trials} trials")
     storage.write_bytes(path, data)
     return hashlib.sha256(data).hexdigest()
 

@@ -59,11 +59,41 @@ class OpticsConfig:
     noise_sigma_dn: float = 2.0  # mean per-pixel Gaussian read noise (DN); each gel draws its own about this
     noise_sigma_jitter: float = 0.25  # relative std of a gel's noise level about noise_sigma_dn (dimensionless)
 
+    # --- what a calibration to real presses adds (gelsight/calibration.py); the defaults switch
+    # each off, so the hand-set optics above render exactly as they always have ---
+    # Per-LED elevations (degrees, one per LED), overriding led_elevation_deg; empty: all share it.
+    led_elevations_deg: list[float] = field(default_factory=list)
+    # Camera response: out = 255 (linear / response_white_dn) ** response_exponent, clipped at 255.
+    response_exponent: float = 1.0  # below 1 the camera compresses brightening, stretches darkening (dimensionless)
+    response_white_dn: float = 255.0  # linear level that saturates the camera (DN)
+    # Gaussian std of the spreading the fit adds to the bonded layer's (metres; 0: the layer's alone).
+    surface_blur_m: float = 0.0
+    shadow_strength: float = 0.0  # share of an LED's light a raised skin blocks behind it (dimensionless, 0-1)
+    shadow_softness_m: float = 1e-4  # height over the light ray at which a shadow is full (metres)
+    frame_offset_sigma_dn: float = 0.0  # std of one frame's uniform shift per channel (DN)
+    structured_noise_sigma_dn: float = 0.0  # std of a smooth random field added to each frame (DN)
+    structured_noise_length_m: float = 1e-3  # Gaussian correlation length of that field (metres)
+
     def __post_init__(self):
         if self.height_px < 8 or self.width_px < 8:
             raise ValueError(f"image must be at least 8 x 8 pixels, got {self.height_px} x {self.width_px}")
         if len(self.led_azimuths_deg) != len(self.led_colours):
             raise ValueError("need one colour per LED")
+        if self.led_elevations_deg and len(self.led_elevations_deg) != len(self.led_azimuths_deg):
+            raise ValueError("led_elevations_deg needs one elevation per LED (or none)")
+        if not (self.response_exponent > 0 and self.response_white_dn > 0):
+            raise ValueError("response_exponent and response_white_dn must be positive")
+
+    @property
+    def hand_set_pipeline(self) -> bool:
+        """True when none of the calibration's additions is switched on (renderer.py's fast path)."""
+        return (self.response_exponent == 1.0 and self.response_white_dn == 255.0 and self.surface_blur_m == 0
+                and self.shadow_strength == 0 and self.frame_offset_sigma_dn == 0
+                and self.structured_noise_sigma_dn == 0)
+
+    def elevations_deg(self) -> list:
+        """Each LED's elevation (degrees)."""
+        return list(self.led_elevations_deg) or [self.led_elevation_deg] * len(self.led_azimuths_deg)
 
     def with_resolution(self, height_px: int, width_px: int) -> "OpticsConfig":
         """The same optics imaged at another resolution."""

@@ -9,6 +9,10 @@ Pipeline (Taxim / gelsight_simulation style, with near-field LEDs):
   -> each LED's light mixed into (R, G, B) by its colour, on top of the sensor's own background
      (gel border, vignetting, LED hot spots, blemishes, skin tint)
   -> per-pixel Gaussian read noise, then 8-bit quantisation.
+A calibrated sensor (gelsight/calibration.py) adds, on the whole frame: an extra Gaussian
+spreading of the surface, per-LED elevations, LED shadows, the camera's response curve with its
+saturation, and frame offsets with a smooth noise field (photometry.py); the hand-set optics
+switch them all off and take the fast path below.
 
 Coordinates: image column j is x_S = -L/2 + (j + 1/2) L / W, row i is y_S = -Wd/2 + (i + 1/2) Wd / H,
 i.e. the camera sits behind the gel looking along +z_S with image right = +x_S, image down = +y_S.
@@ -22,6 +26,7 @@ gradient stencil's margin, then copies the background and adds a shifted window 
 import cv2
 import numpy as np
 
+from drake_grasp.gelsight import photometry
 from drake_grasp.gelsight.identity import GelIdentity
 from drake_grasp.gelsight.optics import OpticsConfig
 from drake_grasp.gelsight.pad import FACE_LENGTH_M, FACE_WIDTH_M
@@ -50,8 +55,9 @@ class GelSightRenderer:
         ambient = np.asarray(optics.ambient_dn, dtype=np.float32) * np.asarray(identity.tint, dtype=np.float32)
         background = gain_map[..., None] * ambient + np.einsum("khw,kc->hwc", self._az, self._mix)
         background += self._hotspots()
-        self._background_f = background.astype(np.float32)  # (H, W, 3) DN
-        self.background = _to_u8(self._background_f)  # (H, W, 3)
+        self._background_f = background.astype(np.float32)  # (H, W, 3) DN (linear light)
+        self.background = _to_u8(self._background_f if optics.hand_set_pipeline
+                                 else self._respond(self._background_f))  # (H, W, 3)
 
         self._margin = (2, 2)  # the gradient stencil reaches one pixel past the map's non-zero entries
         self._noise_bank()
@@ -78,9 +84,9 @@ class GelSightRenderer:
     def _led_positions(self) -> np.ndarray:
         o = self.optics
         azimuths = np.deg2rad(self.identity.led_azimuths_deg)
-        height = o.led_distance_m * np.tan(np.deg2rad(o.led_elevation_deg))
+        height = o.led_distance_m * np.tan(np.deg2rad(o.elevations_deg()))
         return np.stack(
-            [o.led_distance_m * np.cos(azimuths), o.led_distance_m * np.sin(azimuths), np.full_like(azimuths, height)],
+            [o.led_distance_m * np.cos(azimuths), o.led_distance_m * np.sin(azimuths), height],
             axis=1,
         )  # (K, 3) in (x_S, y_S, -z_S)
 
@@ -88,7 +94,7 @@ class GelSightRenderer:
         o = self.optics
         leds = self._led_positions()
         r0_2 = o.led_diffuser_radius_m**2
-        sin_elev = np.sin(np.deg2rad(o.led_elevation_deg))
+        sin_elevs = np.sin(np.deg2rad(o.elevations_deg()))
         ax, ay, az = [], [], []
         for k, (px, py, pz) in enumerate(leds):
             vx, vy = px - self._x, py - self._y  # skin point -> LED (metres)
@@ -97,7 +103,7 @@ class GelSightRenderer:
             # Near-field fall-off, normalised to 1 at the face centre, and divided by the flat
             # n . L there so that one LED adds exactly led_level_dn at the centre of flat skin.
             falloff = (px**2 + py**2 + pz**2 + r0_2) / (dist2 + r0_2)
-            scale = o.led_level_dn * self.identity.led_gains[k] / sin_elev * falloff * gain_map / dist
+            scale = o.led_level_dn * self.identity.led_gains[k] / sin_elevs[k] * falloff * gain_map / dist
             # n . L = (-d_x v_x - d_y v_y + v_z) / (|v| |(d_x, d_y, 1)|): keep the signs here.
             ax.append(-scale * vx)
             ay.append(-scale * vy)
@@ -154,6 +160,9 @@ class GelSightRenderer:
         """
         if indentation_m.shape != self.shape:
             raise ValueError(f"indentation map is {indentation_m.shape}, renderer expects {self.shape}")
+        if not self.optics.hand_set_pipeline:
+            surface = self._full_surface(indentation_m, region, far)
+            return _to_u8(self.camera_dn(surface) + self._calibrated_noise(snapshot_index))
         image = self.background.copy()
         if far is not None:
             self._paint_far(image, *far)
@@ -175,7 +184,51 @@ class GelSightRenderer:
 
     def no_contact_image(self, snapshot_index: int = 0) -> np.ndarray:
         """What render() returns when nothing touches the gel."""
+        if not self.optics.hand_set_pipeline:
+            return _to_u8(self._respond(self._background_f) + self._calibrated_noise(snapshot_index))
         return self._add_noise(self.background.copy(), snapshot_index)
+
+    # ---- the calibrated sensor's whole-frame path (photometry.py) ----
+
+    def camera_dn(self, surface_m: np.ndarray, background_linear_dn: np.ndarray | None = None,
+                  box=None) -> np.ndarray:
+        """Camera output (h, w, 3) float DN of the gel surface (h, w) in metres, before noise and
+        quantisation, on this sensor's background or on background_linear_dn (linear light, DN:
+        the calibration puts a real no-contact frame there). box: (row0, row1, col0, col1) of
+        the frame that surface_m (and background_linear_dn) cover; default the whole frame."""
+        o = self.optics
+        box = (0, self.shape[0], 0, self.shape[1]) if box is None else box
+        surface = photometry.blur_surface(np.asarray(surface_m, np.float32), o.surface_blur_m, self.pixel_size_m)
+        shadows = photometry.shadow_factors(surface, self.identity.led_azimuths_deg, o.elevations_deg(),
+                                            self.pixel_size_m, o.shadow_strength, o.shadow_softness_m)
+        change = self._shade(surface, box, shadows=shadows)
+        r0, r1, c0, c1 = box
+        background = self._background_f[r0:r1, c0:c1] if background_linear_dn is None else background_linear_dn
+        return self._respond(change + background)
+
+    def _respond(self, linear_dn: np.ndarray) -> np.ndarray:
+        return photometry.camera_response(linear_dn, self.optics.response_exponent, self.optics.response_white_dn)
+
+    def _full_surface(self, surface_m, region, far) -> np.ndarray:
+        """The whole surface from the adapter's parts: the far field on cells, interpolated, under
+        the full-resolution surface of `region` and the stencil margin around it."""
+        if far is None:
+            return surface_m
+        u_cells, factor, (r0, r1, c0, c1) = far
+        full = np.zeros(self.shape, np.float32)
+        full[r0 * factor : r1 * factor, c0 * factor : c1 * factor] = cv2.resize(
+            u_cells.astype(np.float32), ((c1 - c0) * factor, (r1 - r0) * factor), interpolation=cv2.INTER_LINEAR)
+        if region is not None:
+            g0, g1, h0, h1 = self._grow(region)
+            full[g0:g1, h0:h1] = surface_m[g0:g1, h0:h1]
+        return full
+
+    def _calibrated_noise(self, snapshot_index: int) -> np.ndarray:
+        o = self.optics
+        rng = np.random.default_rng(np.random.SeedSequence([self.identity.noise_seed, 2, int(snapshot_index)]))
+        return photometry.structured_noise(rng, self.shape + (3,), self.identity.noise_sigma_dn,
+                                           o.frame_offset_sigma_dn, o.structured_noise_sigma_dn,
+                                           o.structured_noise_length_m / min(self.pixel_size_m))
 
     def _paint_far(self, image, u_cells, factor: int, cell_box) -> None:
         """Shade the surface given on cells and interpolate it over their pixels."""
@@ -211,9 +264,10 @@ class GelSightRenderer:
         size = int(np.prod(shape))
         return self._work[index, :size].reshape(shape)
 
-    def _shade(self, depth: np.ndarray, box, maps=None, pixel_m=None) -> np.ndarray:
+    def _shade(self, depth: np.ndarray, box, maps=None, pixel_m=None, shadows=None) -> np.ndarray:
         """Change of each pixel's DN (h, w, 3) relative to flat skin, inside box (of the grid the
-        LED maps are given on: the pixels by default)."""
+        LED maps are given on: the pixels by default); shadows: optional (K, h, w) share of each
+        LED's light that reaches the pixel."""
         r0, r1, c0, c1 = box
         shape = depth.shape
         ax_maps, ay_maps, az_maps = maps if maps is not None else (self._ax, self._ay, self._az)
@@ -242,6 +296,8 @@ class GelSightRenderer:
             lit += az
             np.maximum(lit, 0.0, out=lit)  # a slope facing away from the LED gets none of it
             lit *= inv_norm
+            if shadows is not None:
+                lit *= shadows[k]
             np.subtract(lit, az, out=delta[..., k])
         # Mix each LED into (R, G, B): dst_c = sum_k mix[k, c] delta_k, per pixel.
         return cv2.transform(delta, self._mix.T)  # (h, w, 3)

@@ -11,13 +11,15 @@ trial resets the whole diagram).
     evaluation.json   the summary: per-object success, total success, attempts per trial, wall time
 A finished folder whose evaluation.json has the same plan and scheme is reused (`reuse=True`).
 Both files are written whole or not at all (drake_grasp/storage.py), the summary last: an
-interrupted or failed evaluation leaves no summary that could be taken as finished.
+interrupted or failed evaluation leaves no summary that could be taken as finished. The workers
+(processes here, or Ray's on other machines) return outcomes and write nothing of them.
 """
 
 import dataclasses as dc
 import functools
 import hashlib
 import json
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,7 +30,7 @@ from tqdm import tqdm
 from drake_grasp import __version__, storage
 from drake_grasp.locking import output_lock
 from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, check_selection
-from drake_grasp.pool import exit_if_orphaned, run_tasks, worker_state
+from drake_grasp.pool import Backend, exit_if_orphaned, run_tasks, worker_state
 from drake_grasp.scenario import load_scenario
 from drake_grasp.selection.proposers import PROPOSERS
 from drake_grasp.selection.scorer import ScorerLoader
@@ -134,10 +136,12 @@ def scenario_for(plan: EvaluationPlan, object_id: str):
 
 # ---- worker side -------------------------------------------------------------------------
 
-def _init_worker(threads: int):
+def _init_worker(threads: int, checkpoints: dict | None = None):
     """threads: torch's (when the model loads) and OpenCV's threads in this process. One, as
-    training's data workers do: the simulation, the renderer and the model share the process."""
-    worker_state("evaluation")["threads"] = threads
+    training's data workers do: the simulation, the renderer and the model share the process.
+    checkpoints: {model: the checkpoint file's bytes}, sent where the worker's node may not have
+    the caller's files (a Ray cluster); None: the model's own path is read."""
+    worker_state("evaluation").update(threads=threads, checkpoints=checkpoints or {})
     cv2.setNumThreads(threads)
 
 
@@ -147,8 +151,21 @@ def _scorer(scheme: Scheme):
     state = worker_state("evaluation")
     scorers = state.setdefault("scorers", {})
     if scheme.model not in scorers:
-        scorers[scheme.model] = scheme.loader.load(scheme.checkpoint(), scheme.device, state.get("threads", 1))
+        scorers[scheme.model] = scheme.loader.load(_checkpoint_here(scheme, state.get("checkpoints", {})),
+                                                   scheme.device, state.get("threads", 1))
     return scorers[scheme.model]
+
+
+def _checkpoint_here(scheme: Scheme, sent: dict) -> Path:
+    """The scheme's checkpoint as a file of this machine: its own path, or the bytes the caller
+    sent, kept in this machine's temporary folder under their hash (never in the caller's folders)."""
+    data = sent.get(scheme.model)
+    if data is None:
+        return scheme.checkpoint()
+    path = Path(tempfile.gettempdir()) / "drake_grasp-checkpoints" / f"{hashlib.sha256(data).hexdigest()}.safetensors"
+    if not path.is_file():
+        storage.write_bytes(path, data)
+    return path
 
 
 def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, meshcat=None):
@@ -192,14 +209,17 @@ def tasks_for(plan: EvaluationPlan, scheme: Scheme, chunk: int = DEFAULT_CHUNK) 
 
 
 def evaluate(plan: EvaluationPlan, scheme: Scheme, out_dir, *, workers: int = 1, progress: bool = True,
-             meshcat=None, reuse: bool = True, chunk: int = DEFAULT_CHUNK) -> dict:
-    """Runs `scheme` over `plan` and returns the summary it writes to out_dir/evaluation.json."""
+             meshcat=None, reuse: bool = True, chunk: int = DEFAULT_CHUNK, backend="local") -> dict:
+    """Runs `scheme` over `plan` and returns the summary it writes to out_dir/evaluation.json.
+    `backend`: drake_grasp.pool's; on Ray the model's checkpoint travels to the workers with the
+    tasks, the outcomes come back, and only this process writes into out_dir. A task Ray had to
+    retry (its worker or node died) is listed in the summary ("retried_tasks")."""
     with output_lock(out_dir, "evaluate"):
         return _evaluate(plan, scheme, Path(out_dir), workers=workers, progress=progress, meshcat=meshcat,
-                         reuse=reuse, chunk=chunk)
+                         reuse=reuse, chunk=chunk, backend=Backend.of(backend))
 
 
-def _evaluate(plan, scheme, out_dir: Path, *, workers, progress, meshcat, reuse, chunk) -> dict:
+def _evaluate(plan, scheme, out_dir: Path, *, workers, progress, meshcat, reuse, chunk, backend) -> dict:
     name = scheme.name()  # reads the model's checkpoint header: a bad file is an error before anything runs
     identity = {"plan": plan.identity(), "scheme": scheme.identity()}
     if reuse:
@@ -210,17 +230,27 @@ def _evaluate(plan, scheme, out_dir: Path, *, workers, progress, meshcat, reuse,
     if workers < 1:
         raise ValueError(f"--workers must be positive, got {workers}")
     if meshcat is not None:
-        workers = 1  # one visualiser, in this process
+        workers, backend = 1, Backend()  # one visualiser, in this process
+    initargs = (1,)  # one torch and OpenCV thread per process, in this process too, beside the simulation
+    if backend.name == "ray" and not scheme.is_baseline:
+        initargs = (1, {scheme.model: scheme.checkpoint().read_bytes()})
     tasks = tasks_for(plan, scheme, chunk)
     total = len(plan.object_ids) * plan.trials_per_object
 
     bar = tqdm(total=total, unit="trial", desc=name, disable=not progress, smoothing=0.1)
     start = time.perf_counter()
-    outcomes = []
+    outcomes, retried = [], []
+
+    def note_retry(index, attempts):  # a worker or node died under the task: its trials ran again, kept once
+        _, _, object_id, trials = tasks[index]
+        retried.append({"object_id": object_id, "trials": trials, "attempts": attempts})
+        tqdm.write(f"{name}: trials {trials[0]}-{trials[-1]} of {object_id} were retried ({attempts} attempts: "
+                   f"their first worker or node died); kept once")
+
     try:
-        # One torch and OpenCV thread per process, in this process too, beside the simulation (scorer.py).
         for chunk_outcomes in run_tasks(functools.partial(_run_task, meshcat=meshcat), tasks, workers=workers,
-                                        initializer=_init_worker, initargs=(1,)):
+                                        initializer=_init_worker, initargs=initargs, backend=backend,
+                                        retried=note_retry):
             outcomes.extend(chunk_outcomes)
             bar.update(len(chunk_outcomes))
             bar.set_postfix(success=f"{np.mean([o['success'] for o in outcomes]):.0%}",
@@ -234,6 +264,8 @@ def _evaluate(plan, scheme, out_dir: Path, *, workers, progress, meshcat, reuse,
     summary.update(name=name, scheme=scheme.to_dict(), identity=identity, workers=workers, wall_seconds=wall,
                    worker_seconds=float(sum(o["wall_s"] for o in outcomes)),
                    seconds_per_attempt=float(sum(o["wall_s"] for o in outcomes)) / max(1, summary["attempts_total"]))
+    if retried:
+        summary["retried_tasks"] = retried
     storage.write_text(out_dir / TRIALS, "".join(json.dumps(outcome) + "\n" for outcome in outcomes))
     storage.write_json(out_dir / SUMMARY, summary, indent=1)
     return summary

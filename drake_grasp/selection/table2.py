@@ -103,17 +103,18 @@ def read_statistics(result: dict, folder) -> dict:
 
 
 def run_table2(models, plan: EvaluationPlan, out_dir, *, loader=None, proposers=("random",), threshold=0.9,
-               max_attempts=50, device="cpu", workers=1, progress=True, reobserve=True) -> dict:
+               max_attempts=50, device="cpu", workers=1, progress=True, reobserve=True, backend="local") -> dict:
     """`models`: training run folders, made scorers by `loader` (training.scorer.CHECKPOINTS);
-    reobserve: every scheme re-images the scene between closures (runner.Scheme)."""
+    reobserve: every scheme re-images the scene between closures (runner.Scheme); backend:
+    drake_grasp.pool's, for every scheme's evaluation (runner.evaluate)."""
     with output_lock(out_dir, "table2"):
         return _run_table2(models, plan, Path(out_dir), loader=loader, proposers=proposers, threshold=threshold,
                            max_attempts=max_attempts, device=device, workers=workers, progress=progress,
-                           reobserve=reobserve)
+                           reobserve=reobserve, backend=backend)
 
 
 def _run_table2(models, plan, out_dir: Path, *, loader, proposers, threshold, max_attempts, device, workers,
-                progress, reobserve) -> dict:
+                progress, reobserve, backend) -> dict:
     schemes = [Scheme("baseline", threshold=threshold, max_attempts=max_attempts, reobserve=reobserve)]
     for model in models:
         for proposer in proposers:
@@ -126,7 +127,7 @@ def _run_table2(models, plan, out_dir: Path, *, loader, proposers, threshold, ma
         folder = name if name not in names else f"{name}-{len(names)}"  # two runs of one variant
         names.append(name)
         folders.append(folder)
-        summary = evaluate(plan, scheme, out_dir / folder, workers=workers, progress=progress)
+        summary = evaluate(plan, scheme, out_dir / folder, workers=workers, progress=progress, backend=backend)
         rows.append(summary)
     outcomes = [read_outcomes(out_dir / folder) for folder in folders]
     for summary, mine in zip(rows[1:], outcomes[1:]):
@@ -145,7 +146,7 @@ def _run_table2(models, plan, out_dir: Path, *, loader, proposers, threshold, ma
                         "median_attempts": s["median_attempts"], "max_attempts_used": s["max_attempts_used"],
                         "status_counts": s["status_counts"], "wall_seconds": s["wall_seconds"],
                         "vs_baseline": s.get("vs_baseline"), "vs_random": s.get("vs_random"),
-                        "reobservation": s.get("reobservation")}
+                        "reobservation": s.get("reobservation"), "retried_tasks": s.get("retried_tasks", [])}
                        for folder, s in zip(folders, rows)]}
     result["statistics"] = statistics(dict(zip(folders, outcomes)), max_attempts)
     plot(result, out_dir / "table2.png")

@@ -24,7 +24,7 @@ import zlib
 import numpy as np
 
 from drake_grasp.collection.planner import CylinderGraspPlanner
-from drake_grasp.controllers import TERMINAL_MODES, Mode
+from drake_grasp.controllers import Mode
 from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, Judge
 from drake_grasp.rig import draw_placement
 from drake_grasp.scenario import depth_camera
@@ -155,7 +155,7 @@ class EvaluationWorld:
             on_close=lambda k: self.world.set_snapshot(SNAPSHOT_STRIDE * spec.trial + 1 + k), on_tb=record_tb)
         if state.mode == Mode.LIFT:
             X_WO_tb = self.world.object_pose()
-            self.world.advance_until(lambda s: s.mode in TERMINAL_MODES, t_max)
+            self.world.finish_hold(t_max)
             outcome.lift_height_m, outcome.success, _ = self.world.lift_outcome(X_WO_tb)
             outcome.status = "lifted"
             return

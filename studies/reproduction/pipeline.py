@@ -22,6 +22,7 @@ import torch
 from drake_grasp.collection.runner import CollectionPlan, collect
 from drake_grasp.dataset import Dataset, dataset_info
 from drake_grasp.locking import output_lock
+from drake_grasp.pool import Backend
 from drake_grasp.selection.runner import EvaluationPlan
 from drake_grasp.selection.table2 import run_table2
 from studies.reproduction.figures import write_figures
@@ -31,9 +32,10 @@ from studies.reproduction.stages import Stage
 from training.cache import build_cache
 from training.config import load_config
 from training.dataset import valid_trials
+from training.launch import TrainLauncher, launch
 from training.scorer import CHECKPOINTS
 from training.table1 import run_table1
-from training.train import CHECKPOINT, METRICS, train
+from training.train import CHECKPOINT, METRICS
 
 STAGES = ("collect", "table1", "train", "table2", "figures")
 RETRAINED = ("vision", "tactile_vision")  # the paper's Table 2 models, retrained on every object
@@ -72,6 +74,8 @@ class StudyOptions:
     device: str = "cpu"  # where Table 2 runs the models
     redo: str | None = None  # discard this stage and every later one first
     progress: bool = True
+    backend: Backend = Backend()  # where collection and Table 2 simulate (drake_grasp/pool.py)
+    train_launcher: TrainLauncher = TrainLauncher()  # how Table 1's and the retrained networks train
 
 
 def training_config(options: StudyOptions):
@@ -116,10 +120,13 @@ def _run_study(options: StudyOptions, log) -> dict:
 
     collect = Stage(out, "collect", {"objects": list(train_objects), "trials": scale.trials,
                                      "shard_size": scale.shard_size, "seed": scale.seed})
+    # Networks trained in N processes take N batches a step: other weights, so other stages
+    # (one process, the default, keeps the inputs, and the stages, of a study run before).
+    world = {"train_world_size": options.train_launcher.world_size} if options.train_launcher.world_size > 1 else {}
     table1 = Stage(out, "table1", {"collect": collect.fingerprint, "config": config.to_dict(),
-                                   "networks": list(scale.networks)})
+                                   "networks": list(scale.networks), **world})
     train = Stage(out, "train", {"collect": collect.fingerprint, "config": config.to_dict(),
-                                 "models": list(RETRAINED)})
+                                 "models": list(RETRAINED), **world})
     table2 = Stage(out, "table2", {"train": train.fingerprint, "objects": list(heldout),
                                    "trials_per_object": scale.trials_per_object, "max_attempts": scale.max_attempts,
                                    "threshold": scale.threshold, "seed": scale.seed})
@@ -138,6 +145,9 @@ def _run_study(options: StudyOptions, log) -> dict:
     estimate = estimate_seconds(scale, config.name, options.workers, cuda)
     power = power_summary(scale.name, len(heldout) * scale.trials_per_object)
     log(f"study {scale.name} -> {out}: {scale.summary}. {power}")
+    log(f"simulation on {options.backend.describe()}; training "
+        + (f"through torchrun, {options.train_launcher.nproc_per_node} processes per network"
+           if options.train_launcher.name == "torchrun" else "in this process"))
     log("estimated time on a 2-core machine like the one it was measured on: "
         + ", ".join(f"{name} {duration(estimate[name], unknown='no measured rate')}"
                     + ("" if stage.status() != "done" else " (done)")
@@ -180,14 +190,14 @@ def machine_facts(cuda: bool) -> dict:
 
 def _collect(folder: Path, scale: StudyScale, objects: tuple, options: StudyOptions) -> dict:
     plan = CollectionPlan(object_ids=objects, trials=scale.trials, seed=scale.seed, shard_size=scale.shard_size)
-    collect(folder, plan, workers=options.workers, progress=options.progress)
+    collect(folder, plan, workers=options.workers, progress=options.progress, backend=options.backend)
     info = dataset_info(folder)
     return {key: info[key] for key in ("trials", "valid", "success_rate", "invalid_reasons", "gel_replacements")}
 
 
 def _table1(folder: Path, data: Path, config, scale: StudyScale, options: StudyOptions) -> dict:
     result = run_table1(data_dir=data, out_dir=folder, config=config, networks=scale.networks,
-                        progress=options.progress)
+                        progress=options.progress, launcher=options.train_launcher)
     return {row["key"]: {"mean": row["mean"], "stderr": row["stderr"]} for row in result["rows"]}
 
 
@@ -206,9 +216,10 @@ def _retrain(folder: Path, data: Path, config, options: StudyOptions) -> dict:
         # train_seconds: only a finished run's metrics have it (per-epoch ones are rewritten as it goes).
         if (metrics is None or "train_seconds" not in metrics or not (run / CHECKPOINT).is_file()
                 or metrics.get("config_dict") != config.to_dict() or _trials_given(metrics) != len(trials)):
-            metrics = train(data_dir=str(data), variant=variant, out_dir=str(run), config=config,
-                            train_trials=trials, test_trials=None, progress=options.progress, cache=cache,
-                            extra={"split": "all-objects", "config_dict": config.to_dict()})
+            metrics = launch(dict(data_dir=str(data), variant=variant, out_dir=str(run), config=config,
+                                  train_trials=trials, test_trials=None, cache=cache,
+                                  extra={"split": "all-objects", "config_dict": config.to_dict()}),
+                             options.train_launcher, progress=options.progress)
         summary[variant] = {"train_trials": metrics["train_trials"], "train_seconds": metrics["train_seconds"]}
     return summary
 
@@ -223,7 +234,7 @@ def _table2(folder: Path, models: Path, heldout: tuple, scale: StudyScale, optio
     plan = EvaluationPlan(object_ids=heldout, trials_per_object=scale.trials_per_object, seed=scale.seed)
     result = run_table2([str(models / variant) for variant in RETRAINED], plan, folder, loader=CHECKPOINTS,
                         threshold=scale.threshold, max_attempts=scale.max_attempts, device=options.device,
-                        workers=options.workers, progress=options.progress)
+                        workers=options.workers, progress=options.progress, backend=options.backend)
     return {row["scheme"]: {"total_success": row["total_success"], "mean_attempts": row["mean_attempts"]}
             for row in result["rows"]}
 

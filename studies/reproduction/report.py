@@ -327,6 +327,28 @@ def ablations_section(out: Path) -> list:
     return lines
 
 
+GELSIGHT_CALIBRATION_DIR = "gelsight-calibration"  # studies/gelsight_calibration.py --out <study>/gelsight-calibration
+
+
+def gelsight_calibration_section(out: Path) -> list:
+    """The calibrated GelSight against the hand-set one on real presses (issue 20), when the user
+    ran the comparison on their copy of the presses (the project does not ship them)."""
+    lines = ["## GelSight calibrated to real presses", ""]
+    folder = out / GELSIGHT_CALIBRATION_DIR
+    if (folder / "calibration.md").is_file():
+        lines += [(folder / "calibration.md").read_text().strip(), ""]
+        if (folder / "calibration.png").is_file():
+            lines += ["Real, calibrated and hand-set difference images of held-out presses at one scale, with "
+                      "their radial profiles (data: ObjectFolder / Taxim, CC BY 4.0):", "",
+                      f"![GelSight calibration]({GELSIGHT_CALIBRATION_DIR}/calibration.png)", ""]
+    else:
+        lines += ["Not run for this study (it needs real presses, which the project does not ship: "
+                  "docs/contact-model.md, \"Calibrated sensor\"): `python studies/gelsight_calibration.py --presses "
+                  f"dataPack.npz --sensor drake_grasp/gelsight/sensors/taxim_ball_4mm.yaml --out {out}/"
+                  f"{GELSIGHT_CALIBRATION_DIR}`, then `drake-grasp study ... --redo figures`, puts it here.", ""]
+    return lines
+
+
 def write_report(out, context: dict) -> Path:
     out = Path(out)
     table1 = _read(out / "table1" / "table1.json")
@@ -381,6 +403,7 @@ def write_report(out, context: dict) -> Path:
     lines += sweep_section(out)
     lines += learning_curves_section(out)
     lines += ablations_section(out)
+    lines += gelsight_calibration_section(out)
     if table1 and table2:
         lines += discussion(table1, table2, dataset, statistics)
     path = out / "report.md"

@@ -41,12 +41,17 @@ class StudyScale:
 
 SCALES = {
     # 3 grasps of each of the 106 training objects (one shard of 3 per object), the cpu training
-    # preset, and 2 trials of each held-out object with at most 25 closures: about 40 minutes on
-    # a 2-core machine (the estimate printed at the start says where the time goes).
+    # preset, and 3 trials of each held-out object with at most 25 closures: about 45 minutes on
+    # a 2-core machine (the estimate printed at the start says where the time goes). Table 2's
+    # trials per object are sized by power within the time limit: 15 points would need 176 pairs
+    # (about 15 per object, an hour and a half of Table 2 alone at the measured rate), so the
+    # small scale takes the most that keep the study within 45 minutes, 3 (36 pairs, 34 points
+    # detectable); 4 would take it to about 49 (docs/decisions.md, "Table 2 statistics and
+    # honest verdicts").
     "small": StudyScale(
-        name="small", trials=318, shard_size=3, train_config="cpu", trials_per_object=2, max_attempts=25,
+        name="small", trials=318, shard_size=3, train_config="cpu", trials_per_object=3, max_attempts=25,
         summary=f"318 grasps (3 per training object), cpu training preset (ResNet-18, cameras at {FRONT_CROP_CPU} px, "
-                "GelSight at 48 px, 10 epochs), Table 2 with 2 trials per held-out object and at most 25 closures"),
+                "GelSight at 48 px, 10 epochs), Table 2 with 3 trials per held-out object and at most 25 closures"),
     # The paper's numbers: 9,269 grasps, its training recipe (the gpu preset: ResNet-50, 256/224 px,
     # 20 epochs, from scratch because no ImageNet weights can be downloaded here), 10 trials per
     # held-out object, at most 50 closures (the paper's longest trial took 45).

@@ -1,0 +1,190 @@
+"""The Ray backend on a cluster of several nodes started on this machine (ray.cluster_utils.Cluster:
+a head without CPUs, so every task runs on one of two worker nodes of one CPU each), joined with
+--ray-address as a real cluster is: the same dataset and the same Table 2 trials as the local
+backend, no worker writing into the driver's folders, and a worker killed mid-shard retried
+without a duplicate.
+
+The worker nodes see the filesystem through a guard (a sitecustomize.py on their PYTHONPATH, read
+by every Python process they start): any attempt of theirs to create, open for writing, rename or
+remove a file under the driver's output folder raises, so a task that wrote its results where the
+driver keeps them (as the shards once were) fails the test instead of passing on a shared disk.
+"""
+
+import functools
+import json
+import os
+import textwrap
+
+import pytest
+
+ray = pytest.importorskip("ray")
+from ray.cluster_utils import Cluster  # noqa: E402 (only where Ray is installed)
+
+# torch and torchvision before the first camera render in this process (the local runs render
+# here): importing them after it crashed the process (training/scorer.py).
+import training.scorer  # noqa: E402, F401, I001
+from drake_grasp import storage  # noqa: E402
+from drake_grasp.cli import main  # noqa: E402
+from drake_grasp.collection.runner import CollectionPlan, collect  # noqa: E402
+from drake_grasp.dataset import Dataset  # noqa: E402
+from drake_grasp.dataset.schema import read_manifest  # noqa: E402
+from drake_grasp.objects import catalog  # noqa: E402
+from drake_grasp.pool import CRASH_ONCE, Backend, run_tasks  # noqa: E402
+from studies.reproduction.digest import collection_digest, table2_digest  # noqa: E402
+
+FORBIDDEN = "DRAKE_GRASP_TEST_DRIVER_FOLDER"
+GUARD = f'''
+import os
+import sys
+
+_FOLDER = os.path.realpath(os.environ["{FORBIDDEN}"])
+_WRITE_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_APPEND | os.O_TRUNC
+
+
+def _inside(path):
+    if isinstance(path, int):
+        return False  # a file descriptor: its opening was checked
+    path = os.path.realpath(os.fsdecode(path))
+    return path == _FOLDER or path.startswith(_FOLDER + os.sep)
+
+
+def _guard(event, args):
+    if event == "open":
+        path, mode, flags = args
+        writing = (isinstance(mode, str) and any(c in mode for c in "wax+")) or bool((flags or 0) & _WRITE_FLAGS)
+        paths = [path] if writing else []
+    elif event in ("os.rename", "os.link", "os.symlink"):
+        paths = args[:2]
+    elif event in ("os.mkdir", "os.remove", "os.rmdir", "os.truncate", "os.chmod", "os.utime"):
+        paths = args[:1]
+    else:
+        return
+    for path in paths:
+        if path is not None and _inside(path):
+            raise PermissionError(f"test guard: a Ray worker ({{os.getpid()}}) wrote into the driver's folder: "
+                                  f"{{event}} {{path}}")
+
+
+sys.addaudithook(_guard)
+'''
+
+
+def _rigid_objects(count):
+    return tuple(info.id for info in catalog()
+                 if info.split == "train" and not info.compliant and info.fits_gripper)[:count]
+
+
+@pytest.fixture(scope="module")
+def driver_folder(tmp_path_factory):
+    """Every folder the driver writes in these tests lies in here; the workers may not write in it."""
+    return tmp_path_factory.mktemp("driver")
+
+
+@pytest.fixture(scope="module")
+def crash_folder(tmp_path_factory):
+    """The CRASH_ONCE marker folder, disarmed (its one crash already claimed) until a test arms it."""
+    folder = tmp_path_factory.mktemp("crash")
+    (folder / "crashed").touch()
+    return folder
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory, driver_folder, crash_folder):
+    hooks = tmp_path_factory.mktemp("worker_hooks")
+    (hooks / "sitecustomize.py").write_text(textwrap.dedent(GUARD))
+    env = {"PYTHONPATH": os.pathsep.join([str(hooks), os.environ.get("PYTHONPATH", "")]),
+           FORBIDDEN: str(driver_folder), CRASH_ONCE: str(crash_folder)}
+    if ray.is_initialized():
+        ray.shutdown()
+    nodes = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "object_store_memory": 100 << 20})
+    try:
+        for _ in range(2):
+            nodes.add_node(num_cpus=1, object_store_memory=100 << 20, env_vars=env)
+        nodes.wait_for_nodes()
+        yield nodes
+    finally:
+        ray.shutdown()
+        nodes.shutdown()
+
+
+@pytest.fixture(scope="module")
+def plan(fast_scenario_yaml):
+    return CollectionPlan(object_ids=_rigid_objects(2), trials=4, seed=11, shard_size=2,
+                          scenario_yaml=fast_scenario_yaml)
+
+
+@pytest.fixture(scope="module")
+def local_dataset(tmp_path_factory, plan):
+    out = tmp_path_factory.mktemp("local")
+    collect(out, plan, workers=1, progress=False)
+    return out
+
+
+def _collect_command(plan, out, fast_scenario_file, address):
+    return ["collect", "--objects", ",".join(plan.object_ids), "--trials", str(plan.trials), "--seed",
+            str(plan.seed), "--shard-size", str(plan.shard_size), "--scenario", str(fast_scenario_file),
+            "--out", str(out), "--no-progress", "--backend", "ray", "--ray-address", address]
+
+
+def test_the_guard_stops_a_worker_writing_into_the_drivers_folder(cluster, driver_folder):
+    target = driver_folder / "guard-check" / "written-by-a-worker.txt"
+    write = functools.partial(storage.write_text, text="a worker's result")
+    with pytest.raises(Exception, match="test guard: a Ray worker"):
+        list(run_tasks(write, [str(target)], workers=1, backend=Backend("ray", cluster.address)))
+    assert not target.exists()
+    assert ray.cluster_resources().get("CPU") == 2  # two worker nodes joined through the address
+
+
+def test_a_collection_on_the_cluster_is_the_local_one_and_only_the_driver_writes_it(
+        cluster, plan, local_dataset, driver_folder, fast_scenario_file, capsys):
+    out = driver_folder / "ray-collect"
+    assert main(_collect_command(plan, out, fast_scenario_file, cluster.address)) == 0
+    assert collection_digest(out) == collection_digest(local_dataset)
+    Dataset(out, verify=True)  # every shard's SHA-256 as the manifest lists it
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "manifest.json", "shard-000000.h5", "shard-000001.h5"]
+    assert "retried" not in capsys.readouterr().out
+    # Resume and verification as with the local backend: a damaged shard is simulated again.
+    shard = out / "shard-000001.h5"
+    shard.write_bytes(shard.read_bytes()[: shard.stat().st_size // 2])
+    assert main(_collect_command(plan, out, fast_scenario_file, cluster.address)) == 0
+    assert "shard-000001.h5: shard corrupted or truncated" in capsys.readouterr().out
+    assert collection_digest(out) == collection_digest(local_dataset)
+
+
+def test_a_worker_killed_mid_shard_is_retried_and_its_shard_kept_once(
+        cluster, plan, local_dataset, driver_folder, crash_folder, fast_scenario_file, capsys):
+    (crash_folder / "crashed").unlink()  # arm: the first task to report a trial kills its worker
+    out = driver_folder / "ray-crash"
+    assert main(_collect_command(plan, out, fast_scenario_file, cluster.address)) == 0
+    assert (crash_folder / "crashed").is_file(), "no worker crashed: the test tested nothing"
+    printed = capsys.readouterr().out
+    manifest = read_manifest(out)
+    retried = [entry for entry in manifest["shards"].values() if entry.get("attempts", 1) > 1]
+    assert len(retried) == 1 and retried[0]["attempts"] == 2
+    assert f"retried after a worker or node died (each kept once): {retried[0]['file']}" in printed
+    assert list(Dataset(out).column("trial_index")) == [0, 1, 2, 3]  # complete, nothing twice
+    assert collection_digest(out) == collection_digest(local_dataset)
+
+
+def test_table2_on_the_cluster_gives_the_local_trials(cluster, tiny_tactile_vision_run, driver_folder,
+                                                      fast_scenario_file):
+    _, tiny_model = tiny_tactile_vision_run
+    common = ["table2", "--models", str(tiny_model), "--objects", _rigid_objects(1)[0], "--trials-per-object", "2",
+              "--max-attempts", "2", "--threshold", "0.5", "--seed", "4", "--scenario", str(fast_scenario_file),
+              "--no-progress"]
+    local, on_ray = driver_folder / "table2-local", driver_folder / "table2-ray"
+    assert main(common + ["--out", str(local), "--workers", "1"]) == 0
+    assert main(common + ["--out", str(on_ray), "--backend", "ray", "--ray-address", cluster.address]) == 0
+    assert table2_digest(on_ray) == table2_digest(local)
+    rows = json.loads((on_ray / "table2.json").read_text())["rows"]
+    assert [row["label"] for row in rows] == ["Data collection", "Tactile + vision"]
+    assert all(row["retried_tasks"] == [] for row in rows)
+    # The model's scores came from its checkpoint's bytes sent to the workers.
+    outcomes = [json.loads(line) for line in (on_ray / "tactile_vision" / "trials.jsonl").read_text().splitlines()]
+    assert all(0.0 <= score <= 1.0 for o in outcomes for score in o["scores"]) and outcomes
+
+
+def test_an_address_without_the_ray_backend_is_refused():
+    with pytest.raises(ValueError, match="needs --backend ray"):
+        Backend("local", "127.0.0.1:6379")
