@@ -19,7 +19,7 @@ import pytest
 
 from drake_grasp.locking import LOCK
 from drake_grasp.storage import KILL_AT, PARTIAL_PATTERN
-from studies.reproduction.digest import study_digest
+from studies.reproduction.digest import study_digest, unmeasured_digest
 from studies.reproduction.pipeline import STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,8 +64,8 @@ def test_the_smoke_study_killed_inside_every_stage_resumes_to_the_uninterrupted_
     assert final.returncode == 0, final.stdout[-3000:] + final.stderr[-3000:]
     assert "was locked by a run that is gone" in final.stderr  # the stale lock, taken over
 
-    pinned = json.loads((ROOT / "tests" / "golden" / "smoke_digest.json").read_text())
-    assert study_digest(out) == pinned
+    problem = unmeasured_digest(study_digest(out), ROOT / "tests" / "golden" / "smoke_digest.json")
+    assert problem is None, problem
     assert all(record["finished"] for record in _records(out).values())
     assert (out / "report.md").is_file() and "| Tactile + vision |" in (out / "report.md").read_text()
     assert not list(out.rglob(PARTIAL_PATTERN)) and not list(out.rglob(LOCK))  # nothing half-written left

@@ -11,7 +11,7 @@ from drake_grasp.cli import main
 from drake_grasp.selection.table2 import statistics
 from drake_grasp.stats import VERDICT_RULE
 from studies.reproduction import report
-from studies.reproduction.digest import study_digest
+from studies.reproduction.digest import study_digest, unmeasured_digest
 from studies.reproduction.figures import binned_success, success_within_plot
 from studies.reproduction.pipeline import estimate_seconds
 from studies.reproduction.scales import get_scale, power_summary, resolve_object_ids
@@ -220,8 +220,8 @@ def test_the_smoke_study_runs_end_to_end_resumes_and_refuses_stale_stages(tmp_pa
     capsys.readouterr()
     # What the smoke study decides is pinned: a change of code that claims to change no result
     # (a refactoring) must leave every stage's digest as it is (studies/reproduction/digest.py).
-    pinned = json.loads((Path(__file__).parent / "golden" / "smoke_digest.json").read_text())
-    assert study_digest(out) == pinned
+    problem = unmeasured_digest(study_digest(out), Path(__file__).parent / "golden" / "smoke_digest.json")
+    assert problem is None, problem
 
     collected = (out / "collect" / "stage.json").read_text()
     assert main(args) == 0  # everything reused: nothing recomputed

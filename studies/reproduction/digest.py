@@ -7,9 +7,14 @@
 - table2: each scheme's trials (status, success, closures, scores, thetas, lift, placement,
   simulated time), without wall-clock fields.
 The smoke study's digest is pinned by a test (tests/golden/smoke_digest.json): a refactoring
-that claims to change no result must leave it as it is.
+that claims to change no result must leave it as it is. The pin lists one digest per kind of
+machine it was measured on, because OpenBLAS's CPU-chosen kernels round differently
+(docs/decisions.md); `unmeasured_digest` says whether a digest is one of them.
 
-    python -m studies.reproduction.digest DIR [--write FILE]
+    python -m studies.reproduction.digest DIR [--write FILE] [--datasets]
+
+`--datasets` lists a hash per dataset name over all shards, to find which of a collection's
+datasets differs between two runs (machines, commits).
 """
 
 import argparse
@@ -27,9 +32,9 @@ def _hash_json(value) -> str:
     return hashlib.sha256(json.dumps(value, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def collection_digest(folder: Path) -> str:
+def _recorded_datasets(folder: Path):
+    """(name, bytes) of every recorded dataset, shard by shard in trial order, names sorted."""
     manifest = json.loads((folder / "manifest.json").read_text())
-    digest = hashlib.sha256()
     for shard in sorted(manifest["shards"].values(), key=lambda entry: entry["first"]):
         with h5py.File(folder / shard["file"], "r") as f:
             names = []
@@ -37,12 +42,26 @@ def collection_digest(folder: Path) -> str:
                          if isinstance(item, h5py.Dataset) else None)
             for name in sorted(n for n in names if not n.startswith("timings/")):
                 data = f[name][()]
-                digest.update(name.encode())
                 if data.dtype.kind == "O":  # strings
-                    digest.update(json.dumps([v.decode() if isinstance(v, bytes) else v for v in data]).encode())
+                    yield name, json.dumps([v.decode() if isinstance(v, bytes) else v for v in data]).encode()
                 else:
-                    digest.update(np.ascontiguousarray(data).tobytes())
+                    yield name, np.ascontiguousarray(data).tobytes()
+
+
+def collection_digest(folder: Path) -> str:
+    digest = hashlib.sha256()
+    for name, data in _recorded_datasets(folder):
+        digest.update(name.encode())
+        digest.update(data)
     return digest.hexdigest()[:16]
+
+
+def dataset_digests(folder: Path) -> dict:
+    """A hash per dataset name over all shards: which datasets two collections disagree on."""
+    digests = {}
+    for name, data in _recorded_datasets(folder):
+        digests.setdefault(name, hashlib.sha256()).update(data)
+    return {name: digest.hexdigest()[:16] for name, digest in sorted(digests.items())}
 
 
 def table1_digest(folder: Path) -> str:
@@ -64,11 +83,32 @@ def study_digest(study_dir) -> dict:
             "table2": table2_digest(study_dir / "table2")}
 
 
+def unmeasured_digest(digest: dict, golden_file) -> str | None:
+    """None when `digest` is one of those measured in `golden_file` ({"measured": [{"machine",
+    "digest"}]}), else what differs from each, for the test's failure message."""
+    measured = json.loads(Path(golden_file).read_text())["measured"]
+    if any(entry["digest"] == digest for entry in measured):
+        return None
+    lines = [f"the digest {digest} is none of those measured in {golden_file}:"]
+    for entry in measured:
+        stages = [stage for stage in entry["digest"] if entry["digest"][stage] != digest.get(stage)]
+        lines.append(f"  {entry['machine']}: differs in {', '.join(stages)}")
+    lines.append("a changed result, or a new kind of machine: compare the collections with "
+                 "`python -m studies.reproduction.digest DIR --datasets`")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("study_dir")
     parser.add_argument("--write", help="also write the digest to this JSON file")
+    parser.add_argument("--datasets", action="store_true",
+                        help="print a hash per collection dataset instead (DIR is a study or a collection)")
     args = parser.parse_args(argv)
+    if args.datasets:
+        folder = Path(args.study_dir)
+        print(json.dumps(dataset_digests(folder / "collect" if (folder / "collect").is_dir() else folder), indent=1))
+        return 0
     digest = study_digest(args.study_dir)
     print(json.dumps(digest, indent=1))
     if args.write:
