@@ -77,6 +77,9 @@ class Backend:
         return f"the Ray cluster at {address}" if address else "a local Ray"
 
 
+LOCAL = Backend()  # the default: this machine's processes
+
+
 class _Process:
     """What this process knows of the run it works for (one per process, `_this`)."""
 
@@ -137,7 +140,7 @@ def _name(function) -> str:
 
 
 def run_tasks(function, tasks, *, workers: int, initializer=None, initargs=(), progress=None,
-              backend="local", retried=None):
+              backend="local", retried=None, ray_resources=None):
     """Yields `function(task)` for every task, in completion order, from `workers` processes.
 
     function, initializer and initargs must pickle (module-level functions) unless the tasks run
@@ -146,6 +149,8 @@ def run_tasks(function, tasks, *, workers: int, initializer=None, initargs=(), p
     the worker's traceback as its cause); the other workers are stopped. `backend`: a name or a
     Backend; on a Ray cluster (an address) its CPUs, not `workers`, bound how many run at once.
     `retried(index, attempts)`: called for each task that took more than one attempt (Ray only).
+    `ray_resources`: what each task asks Ray for (default one CPU; a training run on GPUs asks
+    for them too: training/remote.py).
     """
     backend = Backend.of(backend)
     if workers < 1:
@@ -153,7 +158,7 @@ def run_tasks(function, tasks, *, workers: int, initializer=None, initargs=(), p
     tasks = list(tasks)
     setup = (function, initializer, initargs)
     if backend.name == "ray":
-        return _on_ray(tasks, workers, setup, progress, backend.address, retried)
+        return _on_ray(tasks, workers, setup, progress, backend.address, retried, ray_resources or {"num_cpus": 1})
     if workers == 1 or len(tasks) <= 1:
         return _in_this_process(tasks, setup, progress)
     return _in_processes(tasks, min(workers, len(tasks)), setup, progress)
@@ -271,13 +276,13 @@ def connect_ray(workers: int, address: str | None = None):
     return ray
 
 
-def _on_ray(tasks, workers, setup, progress, address, retried):
+def _on_ray(tasks, workers, setup, progress, address, retried, resources):
     ray = connect_ray(workers, address)
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     here = NodeAffinitySchedulingStrategy(node_id=ray.get_runtime_context().get_node_id(), soft=False)
     log = ray.remote(num_cpus=0, scheduling_strategy=here)(AttemptLog).remote()
-    remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES, retry_exceptions=False)(_ray_call)
+    remote = ray.remote(**resources, max_retries=RAY_TASK_RETRIES, retry_exceptions=False)(_ray_call)
     shared = ray.put((uuid.uuid4().hex, *setup))
     index_of = {remote.remote(shared, log, index, task): index for index, task in enumerate(tasks)}
     pending = list(index_of)

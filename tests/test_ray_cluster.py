@@ -185,6 +185,31 @@ def test_table2_on_the_cluster_gives_the_local_trials(cluster, tiny_tactile_visi
     assert all(0.0 <= score <= 1.0 for o in outcomes for score in o["scores"]) and outcomes
 
 
+def test_table1_on_the_cluster_trains_each_run_on_a_node_and_gives_the_local_table(cluster, driver_folder, capsys):
+    from training.synthetic import write_synthetic_dataset
+
+    data = write_synthetic_dataset(driver_folder / "synthetic", trials=40, objects=8, seed=5, rgb_shape=(36, 64),
+                                   depth_shape=(27, 32), gelsight_shape=(48, 64), trials_per_shard=10,
+                                   invalid_fraction=0.0)
+    common = ["table1", "--data", str(data), "--config", "tiny", "--set", "train.epochs=1", "--set",
+              "evaluate.splits=2", "--set", "evaluate.jobs=1", "--models", "tactile_left"]
+    local, on_ray = driver_folder / "table1-local", driver_folder / "table1-ray"
+    assert main(common + ["--out", str(local), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(common + ["--out", str(on_ray), "--backend", "ray", "--ray-address", cluster.address]) == 0
+    nodes = {line.split("trained on node ")[1].split(",")[0] for line in capsys.readouterr().out.splitlines()
+             if "trained on node " in line}
+    assert len(nodes) == 2  # the two splits' runs at once, one on each of the two one-CPU nodes
+    tables = [json.loads((folder / "table1.json").read_text()) for folder in (local, on_ray)]
+    assert [row["accuracy_per_split"] for row in tables[1]["rows"]] == [row["accuracy_per_split"]
+                                                                         for row in tables[0]["rows"]]
+    for split in (0, 1):  # the same weights: the same fitted temperature, to the last bit
+        runs = [json.loads((folder / f"split-{split}" / "tactile_left" / "metrics.json").read_text())
+                for folder in (local, on_ray)]
+        assert runs[1]["temperature"] == runs[0]["temperature"]
+        assert (on_ray / f"split-{split}" / "tactile_left" / "checkpoint.safetensors").is_file()
+
+
 def test_an_address_without_the_ray_backend_is_refused():
     with pytest.raises(ValueError, match="needs --backend ray"):
         Backend("local", "127.0.0.1:6379")

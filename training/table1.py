@@ -31,7 +31,7 @@ import numpy as np
 from drake_grasp import storage
 from drake_grasp.dataset import Dataset
 from drake_grasp.locking import output_lock
-from drake_grasp.pool import run_tasks
+from drake_grasp.pool import LOCAL, Backend, run_tasks
 from training import ceiling, svm
 from training.cache import ResizedCache, build_cache
 from training.calibration import ECE_BINS, calibration_error, pooled_confident, probabilities, reliability
@@ -39,6 +39,7 @@ from training.config import threads_per_job
 from training.dataset import valid_trials
 from training.evaluate import chance_accuracy, mean_and_stderr
 from training.launch import IN_PROCESS, TrainLauncher, launch
+from training.remote import train_on_ray
 from training.splits import object_splits
 from training.train import METRICS, missing_inputs
 
@@ -83,16 +84,21 @@ def cached_indentation(data_dir, trials, out_dir: Path, num_workers: int) -> np.
 
 
 def run_table1(*, data_dir, out_dir, config, networks=NETWORKS, progress: bool = True,
-               allow_mixed_sensors: bool = False, launcher: TrainLauncher = IN_PROCESS) -> dict:
+               allow_mixed_sensors: bool = False, launcher: TrainLauncher = IN_PROCESS,
+               backend: Backend = LOCAL) -> dict:
     """Trains and tests every row over config.evaluate.splits object-wise splits; returns table1.json.
     A dataset whose shards come from different sensor models is refused unless allow_mixed_sensors.
-    `launcher`: how each network is trained (training/launch.py; torchrun: in N processes each)."""
+    `launcher`: how each network is trained (training/launch.py; torchrun: in N processes each).
+    `backend`: where the runs go; on Ray, each run is a task that may go to another node
+    (training/remote.py)."""
     with output_lock(out_dir, "table1"):
         return _run_table1(data_dir=data_dir, out_dir=Path(out_dir), config=config, networks=networks,
-                           progress=progress, allow_mixed_sensors=allow_mixed_sensors, launcher=launcher)
+                           progress=progress, allow_mixed_sensors=allow_mixed_sensors, launcher=launcher,
+                           backend=backend)
 
 
-def _run_table1(*, data_dir, out_dir: Path, config, networks, progress, allow_mixed_sensors, launcher) -> dict:
+def _run_table1(*, data_dir, out_dir: Path, config, networks, progress, allow_mixed_sensors, launcher,
+                backend) -> dict:
     start = time.perf_counter()
     store = Dataset(data_dir)
     store.check_sensor_models(allow_mixed=allow_mixed_sensors)
@@ -144,8 +150,11 @@ def _run_table1(*, data_dir, out_dir: Path, config, networks, progress, allow_mi
                                  train_trials=split.train_trials, test_trials=split.test_trials,
                                  seed=config.train.seed + split.index, allow_mixed_sensors=allow_mixed_sensors,
                                  extra={"split": split.summary(), "config_dict": config.to_dict()}))
-    _run_jobs(jobs, config, cache_dir=out_dir / "resize_cache" if cache is not None else None, progress=progress,
-              launcher=launcher)
+    if backend.name == "ray":
+        train_on_ray(jobs, launcher, backend, workers=max(1, config.evaluate.jobs), progress=progress)
+    else:
+        _run_jobs(jobs, config, cache_dir=out_dir / "resize_cache" if cache is not None else None,
+                  progress=progress, launcher=launcher)
     runs = {variant: [] for variant in networks}
     for split in splits:
         for variant in networks:

@@ -35,6 +35,12 @@ OPTIONS = {
                         help="the Ray cluster to join with --backend ray (`ray start --head` prints it; "
                              "default $RAY_ADDRESS); its nodes need this drake_grasp installed, not a shared disk"),
     "device": dict(default="cpu", help="where the models run: cpu | cuda | auto (default %(default)s)"),
+    "train-launcher": dict(default="local", choices=("local", "torchrun"),
+                           help="how the networks train: in this process (local), or each in --nproc-per-node "
+                                "processes through torchrun (NCCL on GPUs, gloo on CPUs); with --backend ray, "
+                                "each network on whichever node is free"),
+    "nproc-per-node": dict(type=int, default=1,
+                           help="torchrun's processes per network, one per GPU on a GPU machine (default 1)"),
     # Training configuration (training/config.py).
     "config": dict(default="auto", help="cpu, gpu, or a YAML file (see training/config.py); default auto: gpu "
                                         "when CUDA is available, else cpu"),
@@ -68,6 +74,13 @@ def check_workers(workers) -> None:
     """--workers must be positive: argparse takes 0 or a negative count as an int."""
     if workers is not None and workers <= 0:
         raise ValueError(f"--workers must be positive, got {workers}")
+
+
+def launcher_of(args):
+    """The training launcher of --train-launcher and --nproc-per-node (training/launch.py)."""
+    from training.launch import TrainLauncher  # torch-free, but the training package: only when run
+
+    return TrainLauncher(args.train_launcher, args.nproc_per_node)
 
 
 def backend_of(args) -> Backend:

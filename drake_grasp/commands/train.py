@@ -3,6 +3,8 @@
     drake-grasp train --data DIR --model tactile_vision --out RUN [--config cpu|gpu|FILE]
                       [--all-objects] [--split K] [--test-data DIR] [--set train.epochs=2 ...]
     drake-grasp table1 --data DIR --out DIR [--config cpu|gpu|FILE] [--models a,b] [--set ...]
+                       [--backend local|ray] [--ray-address ADDR] [--train-launcher local|torchrun]
+                       [--nproc-per-node N]
 
 --config defaults to `auto`: the gpu preset when CUDA is available, else the cpu preset.
 With the cpu preset, table1 runs two trainings at once in spawned processes, so a script that
@@ -13,7 +15,7 @@ import json
 from pathlib import Path
 
 from drake_grasp.commands import command_parser
-from drake_grasp.commands.options import add_options
+from drake_grasp.commands.options import add_options, backend_of, launcher_of
 from training.variants import VARIANTS
 
 # What the commands run is imported inside them: the CLI imports every command module to build
@@ -52,6 +54,7 @@ def register_table1(subparsers):
     _common(parser)
     parser.add_argument("--models", default=",".join(VARIANTS),
                         help=f"comma-separated networks to include (default all: {','.join(VARIANTS)})")
+    add_options(parser, "backend", "ray-address", "train-launcher", "nproc-per-node")
 
 
 def register(subparsers):
@@ -123,7 +126,7 @@ def run_table1(args) -> int:
     if unknown:
         raise ValueError(f"--models: unknown {sorted(unknown)} (known: {', '.join(VARIANTS)})")
     result = run(data_dir=args.data, out_dir=args.out, config=config, networks=networks, progress=not args.quiet,
-                 allow_mixed_sensors=args.allow_mixed_sensors)
+                 allow_mixed_sensors=args.allow_mixed_sensors, launcher=launcher_of(args), backend=backend_of(args))
     print((Path(args.out) / "table1.md").read_text(), end="")
     print(f"{result['seconds']:.0f} s; wrote {args.out}/table1.md, table1.json, table1.png")
     return 0
