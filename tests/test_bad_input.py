@@ -52,6 +52,7 @@ BAD_OPTIONS = [  # (arguments after the command, what the error must name)
     (["study", "--scale", "smoke", "--redo", "everything"], "--redo must be one of collect"),
     (["study", "--scale", "smoke", "--set", "train.nope=1"], "unknown key 'train.nope'"),
     (["study", "--scale", "smoke", "--train-config", "no-such-config"], "neither a preset"),
+    (["study", "--scale", "smoke", "--gelsight-sensor", "no-such-sensor"], "unknown GelSight sensor 'no-such-sensor'"),
 ]
 
 
@@ -189,7 +190,7 @@ COMMANDS = {  # each command's options, with what the fuzzer tries for them
     "evaluate": ["--model", "--proposer", "--objects", "--trials-per-object", "--workers", "--seed", "--threshold",
                  "--max-attempts", "--device", "--scenario"],
     "table2": ["--models", "--proposers", "--objects", "--threshold", "--max-attempts", "--workers", "--device"],
-    "study": ["--scale", "--workers", "--redo", "--train-config", "--set", "--device"],
+    "study": ["--scale", "--workers", "--redo", "--train-config", "--set", "--device", "--gelsight-sensor"],
 }
 FLAGS = {"--all-objects"}
 

@@ -13,7 +13,7 @@ from drake_grasp.stats import VERDICT_RULE
 from studies.reproduction import report
 from studies.reproduction.digest import study_digest, unmeasured_digest
 from studies.reproduction.figures import binned_success, success_within_plot
-from studies.reproduction.pipeline import estimate_seconds
+from studies.reproduction.pipeline import StudyOptions, estimate_seconds
 from studies.reproduction.scales import get_scale, power_summary, resolve_object_ids
 from studies.reproduction.stages import Stage, StaleStageError
 
@@ -78,6 +78,20 @@ def test_the_small_scale_takes_the_most_table2_trials_its_budget_allows():
     small = get_scale("small")
     more = get_scale("small", trials_per_object=small.trials_per_object + 1)
     assert sum(estimate_seconds(more, "cpu", workers=2, cuda=False).values()) > 45 * 60
+
+
+def test_the_study_simulates_the_gelsight_sensor_it_is_given_on_both_fingers(tmp_path, capsys):
+    from drake_grasp.scenario import gelsight_sensors, load_scenario
+
+    smoke = get_scale("smoke")
+    assert StudyOptions(out=tmp_path, scale=smoke).scenario_yaml() == ""  # the defaults, as before
+    calibrated = StudyOptions(out=tmp_path, scale=smoke, gelsight_sensor="taxim-ball-4mm")
+    assert gelsight_sensors(load_scenario(data=calibrated.scenario_yaml())) == ["taxim-ball-4mm"] * 2
+    with pytest.raises(ValueError, match="unknown GelSight sensor 'no-such-sensor'"):
+        StudyOptions(out=tmp_path, scale=smoke, gelsight_sensor="no-such-sensor")
+    # The command refuses it before any work.
+    assert main(["study", "--scale", "smoke", "--out", str(tmp_path / "s"), "--gelsight-sensor", "no-such-sensor"]) != 0
+    assert "unknown GelSight sensor 'no-such-sensor'" in capsys.readouterr().err and not (tmp_path / "s").exists()
 
 
 def test_binned_success_rates_and_errors():

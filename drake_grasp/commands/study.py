@@ -3,13 +3,13 @@
     drake-grasp study [--scale small|paper|smoke] [--out DIR] [--workers K] [--redo STAGE]
                       [--train-config cpu|gpu|FILE] [--set key=value ...] [--device cpu|cuda]
                       [--backend local|ray] [--ray-address ADDR] [--train-launcher local|torchrun]
-                      [--nproc-per-node N]
+                      [--nproc-per-node N] [--gelsight-sensor NAME_OR_FILE]
 """
 
 from pathlib import Path
 
 from drake_grasp.commands import command_parser
-from drake_grasp.commands.options import add_option, add_options, backend_of, check_workers
+from drake_grasp.commands.options import add_option, add_options, backend_of, check_workers, launcher_of
 from studies.reproduction.scales import SCALES
 
 # What the command runs is imported inside it: the CLI imports every command module to build its
@@ -29,11 +29,11 @@ def register(subparsers):
     add_option(parser, "set")
     add_option(parser, "device", help="where Table 2 runs the models: cpu | cuda | auto (default %(default)s)")
     add_options(parser, "backend", "ray-address")
-    parser.add_argument("--train-launcher", default="local", choices=("local", "torchrun"),
-                        help="how Table 1's and the retrained networks train: in this process (local), or each "
-                             "in --nproc-per-node processes through torchrun (NCCL on GPUs, gloo on CPUs)")
-    parser.add_argument("--nproc-per-node", type=int, default=1,
-                        help="torchrun's processes per network, one per GPU on a GPU machine (default 1)")
+    add_options(parser, "train-launcher", "nproc-per-node")
+    parser.add_argument("--gelsight-sensor", default="hand-set", metavar="NAME_OR_FILE",
+                        help="the GelSight sensor on both fingers, in collection and Table 2: hand-set (default), "
+                             "taxim-ball-4mm (calibrated on real ball presses), or a file of `drake-grasp gelsight "
+                             "calibrate`; another sensor is another dataset (another study folder)")
     add_option(parser, "no-progress")
 
 
@@ -45,14 +45,13 @@ def run(args) -> int:
     inputs is an error until --redo."""
     from studies.reproduction.pipeline import StudyOptions, run_study
     from studies.reproduction.scales import get_scale
-    from training.launch import TrainLauncher
 
     check_workers(args.workers)
     scale = get_scale(args.scale)
     options = StudyOptions(out=Path(args.out or f"study-{scale.name}"), scale=scale, workers=args.workers,
                            train_config=args.train_config, train_overrides=tuple(args.set), device=args.device,
                            redo=args.redo, progress=not args.no_progress, backend=backend_of(args),
-                           train_launcher=TrainLauncher(args.train_launcher, args.nproc_per_node))
+                           train_launcher=launcher_of(args), gelsight_sensor=args.gelsight_sensor)
     try:
         run_study(options)
     except KeyboardInterrupt:

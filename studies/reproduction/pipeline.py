@@ -18,13 +18,16 @@ import pydrake
 # training's modules import torch and torchvision, which must be loaded before the first camera
 # render in a process (training/scorer.py): importing this module does it.
 import torch
+import yaml
 
 from drake_grasp.collection.runner import CollectionPlan, collect
 from drake_grasp.dataset import Dataset, dataset_info
 from drake_grasp.locking import output_lock
 from drake_grasp.pool import Backend
+from drake_grasp.scenario import Scenario
 from drake_grasp.selection.runner import EvaluationPlan
 from drake_grasp.selection.table2 import run_table2
+from drake_grasp.sensor_models import DEFAULT_GELSIGHT_SENSOR, gelsight_sensor_version
 from studies.reproduction.figures import write_figures
 from studies.reproduction.report import duration, write_report
 from studies.reproduction.scales import StudyScale, power_summary, resolve_object_ids
@@ -33,6 +36,7 @@ from training.cache import build_cache
 from training.config import load_config
 from training.dataset import valid_trials
 from training.launch import TrainLauncher, launch
+from training.remote import train_on_ray
 from training.scorer import CHECKPOINTS
 from training.table1 import run_table1
 from training.train import CHECKPOINT, METRICS
@@ -76,6 +80,18 @@ class StudyOptions:
     progress: bool = True
     backend: Backend = Backend()  # where collection and Table 2 simulate (drake_grasp/pool.py)
     train_launcher: TrainLauncher = TrainLauncher()  # how Table 1's and the retrained networks train
+    # The GelSight sensor both fingers carry, in collection and in Table 2: "hand-set" (the default
+    # optics) or a named or calibrated one (drake_grasp/sensor_models.py GELSIGHT_SENSORS).
+    gelsight_sensor: str = DEFAULT_GELSIGHT_SENSOR
+
+    def __post_init__(self):
+        gelsight_sensor_version(self.gelsight_sensor)  # an unknown name or a bad file fails here, before any work
+
+    def scenario_yaml(self) -> str:
+        """The scenario the study simulates, as text: "" (the defaults) unless another sensor."""
+        if self.gelsight_sensor == DEFAULT_GELSIGHT_SENSOR:
+            return ""
+        return yaml.safe_dump({"gelsights": {name: {"sensor": self.gelsight_sensor} for name in Scenario().gelsights}})
 
 
 def training_config(options: StudyOptions):
@@ -118,8 +134,12 @@ def _run_study(options: StudyOptions, log) -> dict:
     heldout = resolve_object_ids(scale.heldout)
     cuda = torch.cuda.is_available()
 
+    # Another sensor is another dataset; the default keeps the inputs of studies run before.
+    sensor = options.gelsight_sensor
+    sensor = {} if sensor == DEFAULT_GELSIGHT_SENSOR else {
+        "gelsight_sensor": sensor, "gelsight_sensor_version": gelsight_sensor_version(sensor)}
     collect = Stage(out, "collect", {"objects": list(train_objects), "trials": scale.trials,
-                                     "shard_size": scale.shard_size, "seed": scale.seed})
+                                     "shard_size": scale.shard_size, "seed": scale.seed, **sensor})
     # Networks trained in N processes take N batches a step: other weights, so other stages
     # (one process, the default, keeps the inputs, and the stages, of a study run before).
     world = {"train_world_size": options.train_launcher.world_size} if options.train_launcher.world_size > 1 else {}
@@ -189,7 +209,8 @@ def machine_facts(cuda: bool) -> dict:
 # ---- the stages' work ---------------------------------------------------------------------
 
 def _collect(folder: Path, scale: StudyScale, objects: tuple, options: StudyOptions) -> dict:
-    plan = CollectionPlan(object_ids=objects, trials=scale.trials, seed=scale.seed, shard_size=scale.shard_size)
+    plan = CollectionPlan(object_ids=objects, trials=scale.trials, seed=scale.seed, shard_size=scale.shard_size,
+                          scenario_yaml=options.scenario_yaml())
     collect(folder, plan, workers=options.workers, progress=options.progress, backend=options.backend)
     info = dataset_info(folder)
     return {key: info[key] for key in ("trials", "valid", "success_rate", "invalid_reasons", "gel_replacements")}
@@ -197,7 +218,7 @@ def _collect(folder: Path, scale: StudyScale, objects: tuple, options: StudyOpti
 
 def _table1(folder: Path, data: Path, config, scale: StudyScale, options: StudyOptions) -> dict:
     result = run_table1(data_dir=data, out_dir=folder, config=config, networks=scale.networks,
-                        progress=options.progress, launcher=options.train_launcher)
+                        progress=options.progress, launcher=options.train_launcher, backend=options.backend)
     return {row["key"]: {"mean": row["mean"], "stderr": row["stderr"]} for row in result["rows"]}
 
 
@@ -208,20 +229,36 @@ def _retrain(folder: Path, data: Path, config, options: StudyOptions) -> dict:
     if config.data.resize_cache:  # one cache for both networks
         cache = build_cache(data, trials, config.data, folder / "resize_cache",
                             num_workers=config.data.num_workers, progress=options.progress)
-    summary = {}
+    jobs = []
     for variant in RETRAINED:
         run = folder / variant
-        metrics_path = run / METRICS
-        metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else None
-        # train_seconds: only a finished run's metrics have it (per-epoch ones are rewritten as it goes).
-        if (metrics is None or "train_seconds" not in metrics or not (run / CHECKPOINT).is_file()
-                or metrics.get("config_dict") != config.to_dict() or _trials_given(metrics) != len(trials)):
-            metrics = launch(dict(data_dir=str(data), variant=variant, out_dir=str(run), config=config,
-                                  train_trials=trials, test_trials=None, cache=cache,
-                                  extra={"split": "all-objects", "config_dict": config.to_dict()}),
-                             options.train_launcher, progress=options.progress)
+        metrics = _finished_run(run, config, len(trials))
+        if metrics is None:
+            jobs.append(dict(data_dir=str(data), variant=variant, out_dir=str(run), config=config,
+                             train_trials=trials, test_trials=None, cache=cache,
+                             extra={"split": "all-objects", "config_dict": config.to_dict()}))
+    if options.backend.name == "ray":  # the networks side by side, on whichever nodes are free
+        train_on_ray(jobs, options.train_launcher, options.backend, workers=options.workers,
+                     progress=options.progress)
+    else:
+        for job in jobs:
+            launch(job, options.train_launcher, progress=options.progress)
+    summary = {}
+    for variant in RETRAINED:
+        metrics = _finished_run(folder / variant, config, len(trials))
         summary[variant] = {"train_trials": metrics["train_trials"], "train_seconds": metrics["train_seconds"]}
     return summary
+
+
+def _finished_run(run: Path, config, trials: int) -> dict | None:
+    """The metrics of a finished retraining of `trials` trials with `config` in `run`, else None."""
+    metrics_path = run / METRICS
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else None
+    # train_seconds: only a finished run's metrics have it (per-epoch ones are rewritten as it goes).
+    if (metrics is None or "train_seconds" not in metrics or not (run / CHECKPOINT).is_file()
+            or metrics.get("config_dict") != config.to_dict() or _trials_given(metrics) != trials):
+        return None
+    return metrics
 
 
 def _trials_given(metrics: dict) -> int:
@@ -231,7 +268,8 @@ def _trials_given(metrics: dict) -> int:
 
 
 def _table2(folder: Path, models: Path, heldout: tuple, scale: StudyScale, options: StudyOptions) -> dict:
-    plan = EvaluationPlan(object_ids=heldout, trials_per_object=scale.trials_per_object, seed=scale.seed)
+    plan = EvaluationPlan(object_ids=heldout, trials_per_object=scale.trials_per_object, seed=scale.seed,
+                          scenario_yaml=options.scenario_yaml())
     result = run_table2([str(models / variant) for variant in RETRAINED], plan, folder, loader=CHECKPOINTS,
                         threshold=scale.threshold, max_attempts=scale.max_attempts, device=options.device,
                         workers=options.workers, progress=options.progress, backend=options.backend)
