@@ -149,7 +149,7 @@ def run_tasks(function, tasks, *, workers: int, initializer=None, initargs=(), p
     the worker's traceback as its cause); the other workers are stopped. `backend`: a name or a
     Backend; on a Ray cluster (an address) its CPUs, not `workers`, bound how many run at once.
     `retried(index, attempts)`: called for each task that took more than one attempt (Ray only).
-    `ray_resources`: what each task asks Ray for (default one CPU; a training run on GPUs asks
+    `ray_resources`: the options each task gets from Ray, its resources first (default one CPU; a training run on GPUs asks
     for them too: training/remote.py).
     """
     backend = Backend.of(backend)
@@ -276,13 +276,26 @@ def connect_ray(workers: int, address: str | None = None):
     return ray
 
 
+def _function_name(function) -> str:
+    while isinstance(function, functools.partial):
+        function = function.func
+    return f"{function.__module__}.{getattr(function, '__qualname__', type(function).__name__)}"
+
+
 def _on_ray(tasks, workers, setup, progress, address, retried, resources):
     ray = connect_ray(workers, address)
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     here = NodeAffinitySchedulingStrategy(node_id=ray.get_runtime_context().get_node_id(), soft=False)
     log = ray.remote(num_cpus=0, scheduling_strategy=here)(AttemptLog).remote()
-    remote = ray.remote(**resources, max_retries=RAY_TASK_RETRIES, retry_exceptions=False)(_ray_call)
+    # Ray keeps its worker processes and hands them any later task; it keys them by runtime
+    # environment, so one naming the task's function gives each kind of task (collection, Table 2,
+    # training) processes of its own, as the local pool's spawned workers are: a process that
+    # rendered (VTK) and then imported torchvision crashed (SIGSEGV in free, tests/test_ray_cluster.py
+    # Table 1 after the collection tests).
+    kind = {"env_vars": {"DRAKE_GRASP_RAY_TASK": _function_name(setup[0])}}
+    remote = ray.remote(**{"runtime_env": kind, **resources}, max_retries=RAY_TASK_RETRIES,
+                        retry_exceptions=False)(_ray_call)
     shared = ray.put((uuid.uuid4().hex, *setup))
     index_of = {remote.remote(shared, log, index, task): index for index, task in enumerate(tasks)}
     pending = list(index_of)

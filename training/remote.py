@@ -27,6 +27,12 @@ from training.train import METRICS
 
 NOT_RETURNED = ("resize_cache", JOB_FILE)  # the node's own cache and torchrun job file stay there
 _received = {}  # in a worker: the dataset's local folder
+# What a run asks Ray for besides its GPUs. One CPU (the run's one thread, _one_thread_unless_set).
+# SPREAD: runs go to different nodes where there are free ones, rather than packing one node.
+# max_calls=1: the worker process ends with its run, so its memory (and GPU memory, as Ray
+# does for GPU tasks by default) is given back, and a queued run cannot reuse the process of a
+# run just finished on a busy node while another node is free and still starting its worker.
+RUN_RESOURCES = {"num_cpus": 1, "max_calls": 1, "scheduling_strategy": "SPREAD"}
 
 
 def dataset_files(data_dir) -> dict:
@@ -81,7 +87,7 @@ def train_on_ray(jobs: list, launcher: TrainLauncher, backend: Backend, *, worke
               + (f", {gpus} GPUs each" if gpus else ""), flush=True)
     runs = run_tasks(_train_here, tasks, workers=workers, initializer=_receive_dataset,
                      initargs=(dataset_files(data_dirs.pop()),), backend=backend,
-                     ray_resources={"num_cpus": 1, "num_gpus": gpus})
+                     ray_resources=RUN_RESOURCES | {"num_gpus": gpus})
     for done, run in enumerate(runs, 1):
         out = Path(run["out_dir"])
         files = run["files"]
