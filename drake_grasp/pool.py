@@ -149,8 +149,8 @@ def run_tasks(function, tasks, *, workers: int, initializer=None, initargs=(), p
     the worker's traceback as its cause); the other workers are stopped. `backend`: a name or a
     Backend; on a Ray cluster (an address) its CPUs, not `workers`, bound how many run at once.
     `retried(index, attempts)`: called for each task that took more than one attempt (Ray only).
-    `ray_resources`: the options each task gets from Ray, its resources first (default one CPU; a training run on GPUs asks
-    for them too: training/remote.py).
+    `ray_resources`: the options each task gets from Ray, its resources first (default one CPU;
+    a training run asks for GPUs, a node of its own where one is free: training/remote.py).
     """
     backend = Backend.of(backend)
     if workers < 1:
