@@ -134,8 +134,14 @@ def _call(index: int, task):
         raise
 
 
+def _unwrapped(function):
+    while isinstance(function, functools.partial):
+        function = function.func
+    return function
+
+
 def _name(function) -> str:
-    function = function.func if isinstance(function, functools.partial) else function
+    function = _unwrapped(function)
     return getattr(function, "__qualname__", repr(function))
 
 
@@ -276,12 +282,6 @@ def connect_ray(workers: int, address: str | None = None):
     return ray
 
 
-def _function_name(function) -> str:
-    while isinstance(function, functools.partial):
-        function = function.func
-    return f"{function.__module__}.{getattr(function, '__qualname__', type(function).__name__)}"
-
-
 def _on_ray(tasks, workers, setup, progress, address, retried, resources):
     ray = connect_ray(workers, address)
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
@@ -293,7 +293,7 @@ def _on_ray(tasks, workers, setup, progress, address, retried, resources):
     # training) processes of its own, as the local pool's spawned workers are: a process that
     # rendered (VTK) and then imported torchvision crashed (SIGSEGV in free, tests/test_ray_cluster.py
     # Table 1 after the collection tests).
-    kind = {"env_vars": {"DRAKE_GRASP_RAY_TASK": _function_name(setup[0])}}
+    kind = {"env_vars": {"DRAKE_GRASP_RAY_TASK": f"{_unwrapped(setup[0]).__module__}.{_name(setup[0])}"}}
     remote = ray.remote(**{"runtime_env": kind, **resources}, max_retries=RAY_TASK_RETRIES,
                         retry_exceptions=False)(_ray_call)
     shared = ray.put((uuid.uuid4().hex, *setup))
