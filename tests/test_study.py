@@ -87,6 +87,20 @@ def test_the_study_simulates_the_gelsight_sensor_it_is_given_on_both_fingers(tmp
     assert StudyOptions(out=tmp_path, scale=smoke).scenario_yaml() == ""  # the defaults, as before
     calibrated = StudyOptions(out=tmp_path, scale=smoke, gelsight_sensor="taxim-ball-4mm")
     assert gelsight_sensors(load_scenario(data=calibrated.scenario_yaml())) == ["taxim-ball-4mm"] * 2
+    # The scenario as `drake-grasp collect --scenario FILE` records the same choice: one dataset,
+    # which either command resumes.
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from drake_grasp.collection.runner import CollectionPlan
+    from drake_grasp.scenario import Scenario
+
+    choice = tmp_path / "calibrated.yaml"
+    choice.write_text("gelsights:\n" + "".join(f"  {name}:\n    sensor: taxim-ball-4mm\n"
+                                                 for name in Scenario().gelsights))
+    by_hand = yaml_dump_typed(load_scenario(choice), schema=Scenario)
+    plans = [CollectionPlan(object_ids=("train-000-cone-metal",), trials=1, scenario_yaml=text)
+             for text in (calibrated.scenario_yaml(), by_hand)]
+    assert plans[0].identity() == plans[1].identity()
     with pytest.raises(ValueError, match="unknown GelSight sensor 'no-such-sensor'"):
         StudyOptions(out=tmp_path, scale=smoke, gelsight_sensor="no-such-sensor")
     # The command refuses it before any work.

@@ -19,12 +19,13 @@ import pydrake
 # render in a process (training/scorer.py): importing this module does it.
 import torch
 import yaml
+from pydrake.common.yaml import yaml_dump_typed
 
 from drake_grasp.collection.runner import CollectionPlan, collect
 from drake_grasp.dataset import Dataset, dataset_info
 from drake_grasp.locking import output_lock
 from drake_grasp.pool import Backend
-from drake_grasp.scenario import Scenario
+from drake_grasp.scenario import Scenario, load_scenario
 from drake_grasp.selection.runner import EvaluationPlan
 from drake_grasp.selection.table2 import run_table2
 from drake_grasp.sensor_models import DEFAULT_GELSIGHT_SENSOR, gelsight_sensor_version
@@ -88,10 +89,16 @@ class StudyOptions:
         gelsight_sensor_version(self.gelsight_sensor)  # an unknown name or a bad file fails here, before any work
 
     def scenario_yaml(self) -> str:
-        """The scenario the study simulates, as text: "" (the defaults) unless another sensor."""
+        """The scenario the study simulates, as text: "" (the defaults) unless another sensor.
+
+        Written out whole, as `drake-grasp collect --scenario FILE` records a scenario file, so a
+        study and a collection made by hand with the same sensor are one dataset (one scenario
+        hash) and either resumes the other."""
         if self.gelsight_sensor == DEFAULT_GELSIGHT_SENSOR:
             return ""
-        return yaml.safe_dump({"gelsights": {name: {"sensor": self.gelsight_sensor} for name in Scenario().gelsights}})
+        sensors = {name: {"sensor": self.gelsight_sensor} for name in Scenario().gelsights}
+        choice = yaml.safe_dump({"gelsights": sensors})
+        return yaml_dump_typed(load_scenario(data=choice), schema=Scenario)
 
 
 def training_config(options: StudyOptions):
