@@ -93,3 +93,36 @@ def test_the_commands_take_the_override():
                  ["evaluate", "--model", "baseline", "--out", "o"]):
         assert parser.parse_args([*argv, "--allow-mixed-sensors"]).allow_mixed_sensors
         assert not parser.parse_args(argv).allow_mixed_sensors
+
+
+def test_the_loop_checks_a_network_against_the_sensors_of_the_scenario_it_sees(tmp_path):
+    # A study run with a calibrated GelSight trains on that sensor's images and evaluates in its
+    # scenario: the check is against that scenario's sensors, not the default one's.
+    from drake_grasp.scenario import gelsight_sensors, load_scenario
+    from drake_grasp.selection import runner
+
+    scenario = load_scenario(data="gelsights:\n  gelsight_left: {sensor: taxim-ball-4mm}\n"
+                                  "  gelsight_right: {sensor: taxim-ball-4mm}\n")
+    calibrated = sensor_models.current(gelsight_sensors(scenario))
+    assert calibrated != sensor_models.current()
+    meta = {"sensor_models": calibrated}
+    assert require_simulator_sensors(meta, "run/checkpoint", simulator_sensors=calibrated) == []
+    with pytest.raises(SensorModelMismatch, match="gelsight_optics"):
+        require_simulator_sensors(meta, "run/checkpoint")  # the default scenario's simulator
+
+    seen = []
+
+    class Loader:
+        def checkpoint(self, model):
+            return tmp_path / model
+
+        def variant(self, checkpoint):
+            return "tactile"
+
+        def load(self, checkpoint, device, threads, sensors=None):
+            seen.append(sensors)
+            return object()
+
+    (tmp_path / "run-calibrated").write_bytes(b"")
+    runner._scorer(runner.Scheme(str(tmp_path / "run-calibrated"), loader=Loader()), scenario)
+    assert seen == [calibrated]

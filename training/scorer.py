@@ -84,15 +84,17 @@ class ModelScorer:
 
     @classmethod
     def from_run(cls, run_dir, device: str = "auto", threads: int | None = 1, *,
-                 allow_mixed_sensors: bool = False) -> "ModelScorer":
+                 allow_mixed_sensors: bool = False, simulator_sensors: dict | None = None) -> "ModelScorer":
         """The network of a training run folder (or a checkpoint file). `threads`: torch's
         intra-op threads, set for the whole process (None: leave them). One by default: the model
         shares its process with the simulation, and torch's worker threads spinning beside Drake
         made a 3-closure trial take twice as long on 2 cores (25 s against 12.5 s; a call 0.25-2.4 s
-        against 35-85 ms). A network trained on data of other sensor models than this simulator's
-        is refused (SensorModelMismatch) unless `allow_mixed_sensors`."""
+        against 35-85 ms). A network trained on data of other sensor models than the simulator's
+        that will feed it (`simulator_sensors`, sensor_models.current of its scenario; None: the
+        default scenario's) is refused (SensorModelMismatch) unless `allow_mixed_sensors`."""
         path = CHECKPOINTS.checkpoint(run_dir)
-        require_simulator_sensors(checkpoint_file.read_meta(path), path, allow_mixed=allow_mixed_sensors)
+        require_simulator_sensors(checkpoint_file.read_meta(path), path, allow_mixed=allow_mixed_sensors,
+                                  simulator_sensors=simulator_sensors)
         if threads:
             torch.set_num_threads(threads)
         device = select_device(device)
@@ -115,10 +117,13 @@ class ModelScorer:
         return probability
 
 
-def require_simulator_sensors(meta: dict, path, *, allow_mixed: bool = False) -> list:
-    """A checkpoint's training data came from this simulator's sensor models (a checkpoint older
-    than the record, or trained on version 1 data, counts as unrecorded)."""
-    return sensor_models.require_same(meta.get("sensor_models"), sensor_models.current(),
+def require_simulator_sensors(meta: dict, path, *, allow_mixed: bool = False,
+                              simulator_sensors: dict | None = None) -> list:
+    """A checkpoint's training data came from the simulator's sensor models (`simulator_sensors`;
+    None: the default scenario's); a checkpoint older than the record, or trained on version 1
+    data, counts as unrecorded."""
+    here = sensor_models.current() if simulator_sensors is None else simulator_sensors
+    return sensor_models.require_same(meta.get("sensor_models"), here,
                                       first_name=f"{path} (its training data)", second_name="this simulator",
                                       allow_mixed=allow_mixed)
 
@@ -146,8 +151,9 @@ class CheckpointLoader:
     def variant(self, checkpoint: Path) -> str:
         return checkpoint_file.read_meta(checkpoint)["variant"]
 
-    def load(self, checkpoint: Path, device: str, threads: int | None) -> ModelScorer:
-        return ModelScorer.from_run(checkpoint, device, threads=threads, allow_mixed_sensors=self.allow_mixed_sensors)
+    def load(self, checkpoint: Path, device: str, threads: int | None, sensors: dict | None = None) -> ModelScorer:
+        return ModelScorer.from_run(checkpoint, device, threads=threads, allow_mixed_sensors=self.allow_mixed_sensors,
+                                    simulator_sensors=sensors)
 
 
 # Module-level, so a scheme holding it pickles by reference into spawned workers.

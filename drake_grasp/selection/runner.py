@@ -27,11 +27,11 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from drake_grasp import __version__, storage
+from drake_grasp import __version__, sensor_models, storage
 from drake_grasp.locking import output_lock
 from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, check_selection
 from drake_grasp.pool import Backend, exit_if_orphaned, run_tasks, worker_state
-from drake_grasp.scenario import load_scenario
+from drake_grasp.scenario import gelsight_sensors, load_scenario
 from drake_grasp.selection.proposers import PROPOSERS
 from drake_grasp.selection.scorer import ScorerLoader
 from drake_grasp.selection.world import EvalTrialSpec, EvaluationWorld
@@ -145,15 +145,19 @@ def _init_worker(threads: int, checkpoints: dict | None = None):
     cv2.setNumThreads(threads)
 
 
-def _scorer(scheme: Scheme):
+def _scorer(scheme: Scheme, scenario):
+    """The scheme's model, checked against the sensors of the scenario it will see (a study run
+    with a calibrated GelSight evaluates networks trained on that sensor's images)."""
     if scheme.is_baseline:
         return None
     state = worker_state("evaluation")
     scorers = state.setdefault("scorers", {})
-    if scheme.model not in scorers:
-        scorers[scheme.model] = scheme.loader.load(_checkpoint_here(scheme, state.get("checkpoints", {})),
-                                                   scheme.device, state.get("threads", 1))
-    return scorers[scheme.model]
+    sensors = sensor_models.current(gelsight_sensors(scenario))
+    key = (scheme.model, json.dumps(sensors, sort_keys=True))
+    if key not in scorers:
+        scorers[key] = scheme.loader.load(_checkpoint_here(scheme, state.get("checkpoints", {})),
+                                          scheme.device, state.get("threads", 1), sensors)
+    return scorers[key]
 
 
 def _checkpoint_here(scheme: Scheme, sent: dict) -> Path:
@@ -172,8 +176,9 @@ def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, meshcat=None):
     state = worker_state("evaluation")
     key = (object_id, scheme, plan.scenario_yaml)
     if state.get("key") != key or meshcat is not None:
-        scorer = _scorer(scheme)
-        state["world"] = EvaluationWorld(scenario_for(plan, object_id), scorer=scorer,
+        scenario = scenario_for(plan, object_id)
+        scorer = _scorer(scheme, scenario)
+        state["world"] = EvaluationWorld(scenario, scorer=scorer,
                                          proposer=scheme.proposer, threshold=scheme.threshold,
                                          max_attempts=scheme.max_attempts, reobserve=scheme.reobserve,
                                          meshcat=meshcat,

@@ -34,6 +34,9 @@ class ScorerLoader(Protocol):
     def variant(self, checkpoint: Path) -> str:
         """The model's Table 1 variant, read without building the network."""
 
-    def load(self, checkpoint: Path, device: str, threads: int | None) -> GraspScorer:
-        """The scorer; `threads` is torch's thread count for the whole process (None: leave it).
-        Call it before the process's first camera render (training/scorer.py says why)."""
+    def load(self, checkpoint: Path, device: str, threads: int | None, sensors: dict | None = None) -> GraspScorer:
+        """The scorer; `threads` is torch's thread count for the whole process (None: leave it);
+        `sensors`: the sensor models of the scenario the scorer will be fed
+        (drake_grasp/sensor_models.py `current`; None: the default scenario's), which a loader
+        may check the model's training data against. Call it before the process's first camera
+        render (training/scorer.py says why)."""
