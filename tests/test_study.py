@@ -245,6 +245,11 @@ def test_the_smoke_study_runs_end_to_end_resumes_and_refuses_stale_stages(tmp_pa
                  "success_vs_height"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
         assert f"figures/{name}.png" in text
+    results = (out / "results.md").read_text()  # the README's Results section, from the same numbers
+    for row in table1["rows"]:
+        assert f"| {row['method']} | {report.PAPER_TABLE1[row['key']][0]:.1f}" in results
+        assert f"{100 * row['mean']:.1f} +- {100 * row['stderr']:.1f} |" in results
+    assert "--scale smoke" in results and "Not run for this study: `python studies/learning_curves.py" in results
     capsys.readouterr()
     # What the smoke study decides is pinned: a change of code that claims to change no result
     # (a refactoring) must leave every stage's digest as it is (studies/reproduction/digest.py).

@@ -10,6 +10,7 @@ import dataclasses as dc
 import json
 import os
 import platform
+import subprocess
 import time
 from pathlib import Path
 
@@ -33,6 +34,7 @@ from studies.reproduction.figures import write_figures
 from studies.reproduction.report import duration, write_report
 from studies.reproduction.scales import StudyScale, power_summary, resolve_object_ids
 from studies.reproduction.stages import Stage
+from studies.reproduction.summary import write_results
 from training.cache import build_cache
 from training.config import load_config
 from training.dataset import valid_trials
@@ -197,17 +199,42 @@ def _run_study(options: StudyOptions, log) -> dict:
     figures.run(lambda folder: _figures(folder, data, table1.folder, table2.folder, options), log)
 
     context = {"scale": dc.asdict(scale), "config": config.to_dict(), "workers": options.workers,
+               "command": study_command(options), "written": time.strftime("%Y-%m-%d %H:%M"),
                "machine": machine_facts(cuda), "estimate_s": estimate, "table2_power": power,
                "stages": {stage.name: stage.record() for stage in stages},
                "command_seconds": time.perf_counter() - started}
     report = write_report(out, context)
+    write_results(out, context)  # the README's Results section (python -m studies.reproduction.readme)
     log(f"study finished: {report}")
     return context
 
 
+def study_command(options: StudyOptions) -> str:
+    """The command line that runs this study again (the options that change its results)."""
+    words = ["drake-grasp study", f"--scale {options.scale.name}", f"--out {options.out}"]
+    if options.gelsight_sensor != DEFAULT_GELSIGHT_SENSOR:
+        words.append(f"--gelsight-sensor {options.gelsight_sensor}")
+    return " ".join(words + [f"--workers {options.workers}"])
+
+
+def source_commit() -> str:
+    """The git commit of the code running, with '+changes' when its checkout has uncommitted
+    edits; 'unknown' outside a git checkout (an installed wheel)."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("+changes" if dirty else "")
+
+
 def machine_facts(cuda: bool) -> dict:
     facts = {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-             "cuda": cuda, "drake": getattr(pydrake, "__version__", "?"), "torch": torch.__version__}
+             "cuda": cuda, "drake": getattr(pydrake, "__version__", "?"), "torch": torch.__version__,
+             "commit": source_commit()}
     if cuda:
         facts["gpu"] = torch.cuda.get_device_name(0)
     return facts

@@ -356,9 +356,10 @@ def write_report(out, context: dict) -> Path:
     stages = context["stages"]
     dataset = (stages.get("collect") or {}).get("result") or {}
     scale, machine = context["scale"], context["machine"]
+    command = context.get("command") or f"drake-grasp study --scale {scale['name']} --out {out}"
     lines = [f"# drake_grasp study, scale `{scale['name']}`", "",
-             f"Command: `drake-grasp study --scale {scale['name']} --out {out}`; written "
-             f"{time.strftime('%Y-%m-%d %H:%M')} on {machine['cpus']} CPUs ({machine['platform']}"
+             f"Command: `{command}`; written {time.strftime('%Y-%m-%d %H:%M')} by the code at commit "
+             f"{machine.get('commit', 'unknown')} on {machine['cpus']} CPUs ({machine['platform']}"
              f"{', GPU ' + machine['gpu'] if machine.get('gpu') else ', no GPU'}), {context['workers']} workers.", "",
              f"Scale: {scale['summary']}." + (f" {context['table2_power']}." if context.get("table2_power") else ""),
              "",
