@@ -20,8 +20,8 @@ def test_rows_above_chance_follow_the_stated_rule():
     assert [key for key, _, _ in split["above"]] == ["tactile", "depth"]
     assert [key for key, _, _ in split["not_above"]] == ["vision", "vision_pose"]
     text = "\n".join(summary.modality_sentences(table1))
-    assert "above, tactile (both) 82.0, depth 70.0; not above, vision only 53.0, vision + gripper pose 66.0" in text
-    assert "every touch row is above chance" in text and "some camera rows are above chance, some not" in text
+    assert "above, Tactile (both) 82.0, Depth 70.0; not above, Vision only 53.0, Vision + gripper pose 66.0" in text
+    assert "every touch row is above chance and some camera rows are above chance and some not" in text
     table1["rows"][2] = _row("depth", "Depth", 0.62, 0.03)
     assert "no camera row is above chance" in "\n".join(summary.modality_sentences(table1))
     assert summary.modality_sentences({"rows": table1["rows"][:-1]}) == []  # no chance row: nothing said
