@@ -55,3 +55,17 @@ def test_the_project_readme_has_one_generated_results_section():
     text = (Path(__file__).parents[1] / "README.md").read_text()
     assert text.count(summary.BEGIN) == 1 and text.count(summary.END) == 1
     assert text.index("## Results") < text.index(summary.BEGIN) < text.index(summary.END)
+
+
+def test_the_study_command_names_every_option_that_changes_its_results(tmp_path):
+    from studies.reproduction.pipeline import StudyOptions, study_command
+    from studies.reproduction.scales import get_scale
+    from training.launch import TrainLauncher
+
+    plain = study_command(StudyOptions(out=tmp_path, scale=get_scale("smoke"), workers=2))
+    assert plain == f"drake-grasp study --scale smoke --out {tmp_path} --workers 2"
+    changed = study_command(StudyOptions(out=tmp_path, scale=get_scale("smoke"), workers=2, train_config="cpu",
+                                         train_overrides=("train.epochs=1",), gelsight_sensor="taxim-ball-4mm",
+                                         train_launcher=TrainLauncher("torchrun", nproc_per_node=2)))
+    assert changed == (f"drake-grasp study --scale smoke --out {tmp_path} --train-config cpu --set train.epochs=1 "
+                       "--train-launcher torchrun --nproc-per-node 2 --gelsight-sensor taxim-ball-4mm --workers 2")

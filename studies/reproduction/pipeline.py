@@ -212,6 +212,11 @@ def _run_study(options: StudyOptions, log) -> dict:
 def study_command(options: StudyOptions) -> str:
     """The command line that runs this study again (the options that change its results)."""
     words = ["drake-grasp study", f"--scale {options.scale.name}", f"--out {options.out}"]
+    if options.train_config:
+        words.append(f"--train-config {options.train_config}")
+    words += [f"--set {override}" for override in options.train_overrides]
+    if options.train_launcher.world_size > 1:  # other weights (the table1 stage's inputs say so too)
+        words.append(f"--train-launcher torchrun --nproc-per-node {options.train_launcher.nproc_per_node}")
     if options.gelsight_sensor != DEFAULT_GELSIGHT_SENSOR:
         words.append(f"--gelsight-sensor {options.gelsight_sensor}")
     return " ".join(words + [f"--workers {options.workers}"])
