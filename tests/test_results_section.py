@@ -30,7 +30,8 @@ def test_rows_above_chance_follow_the_stated_rule():
 def test_the_results_go_between_the_markers_and_nothing_else_changes(tmp_path):
     text = f"# title\n\n## Results\n\n{summary.BEGIN}\nold numbers\n{summary.END}\n\nWhat reproduces where.\n"
     new = readme.with_results(text, "new numbers\n")
-    assert new == f"# title\n\n## Results\n\n{summary.BEGIN}\nnew numbers\n{summary.END}\n\nWhat reproduces where.\n"
+    block = f"{summary.BEGIN}\n\nnew numbers\n\n{summary.END}"
+    assert new == f"# title\n\n## Results\n\n{block}\n\nWhat reproduces where.\n"
     assert readme.with_results(new, "new numbers") == new  # idempotent
     with pytest.raises(ValueError, match="exactly one line"):
         readme.with_results("# no markers\n", "x")
@@ -46,7 +47,7 @@ def test_the_command_refuses_a_study_without_results_and_leaves_the_readme(tmp_p
     (tmp_path / "study").mkdir()
     (tmp_path / "study" / summary.RESULTS).write_text("fresh\n")
     assert readme.main([str(tmp_path / "study"), "--readme", str(page)]) == 0
-    assert page.read_text() == f"{summary.BEGIN}\nfresh\n{summary.END}\n"
+    assert page.read_text() == f"{summary.BEGIN}\n\nfresh\n\n{summary.END}\n"
 
 
 def test_the_project_readme_has_one_generated_results_section():

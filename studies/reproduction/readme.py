@@ -25,7 +25,8 @@ def with_results(readme_text: str, results_text: str, readme_name: str = "README
     old, _, tail = rest.partition(END)
     if not old.startswith("\n") or head[-1:] not in ("", "\n"):
         raise ValueError(f"{readme_name}: the marker {BEGIN!r} must be a line of its own")
-    return f"{head}{BEGIN}\n{results_text.strip()}\n{END}{tail}"
+    # Blank lines about the block: a marker right after a table's last row would read as a row.
+    return f"{head}{BEGIN}\n\n{results_text.strip()}\n\n{END}{tail}"
 
 
 def main(argv=None) -> int:
