@@ -297,6 +297,19 @@ LEARNING_CURVES_DIR = "learning-curves"  # studies/learning_curves.py --out <stu
 ABLATIONS_DIR = "ablations"  # studies/ablations.py --out <study>/ablations
 
 
+def not_run(command: str) -> str:
+    """What a report says in place of a study that was not run in its folder."""
+    return f"Not run for this study: `{command}`, then `drake-grasp study ... --redo figures`, puts it here."
+
+
+def learning_curves_command(out: Path) -> str:
+    return f"python studies/learning_curves.py --data {out}/collect --out {out}/{LEARNING_CURVES_DIR}"
+
+
+def ablations_command(out: Path) -> str:
+    return f"python studies/ablations.py --data {out}/collect --out {out}/{ABLATIONS_DIR} [--coupled-data DIR]"
+
+
 def learning_curves_section(out: Path) -> list:
     """Accuracy against training-set size (issue 15, item 4), when it was run here."""
     lines = ["## Learning curves", ""]
@@ -308,8 +321,7 @@ def learning_curves_section(out: Path) -> list:
         if (folder / "learning_curves.png").is_file():
             lines += [f"![learning curves]({LEARNING_CURVES_DIR}/learning_curves.png)", ""]
     else:
-        lines += [f"Not run for this study: `python studies/learning_curves.py --data {out}/collect "
-                  f"--out {out}/{LEARNING_CURVES_DIR}`, then `drake-grasp study ... --redo figures`, puts it here.", ""]
+        lines += [not_run(learning_curves_command(out)), ""]
     return lines
 
 
@@ -321,9 +333,7 @@ def ablations_section(out: Path) -> list:
         lines += ["Measured by `studies/ablations.py` (its docstring says what each row changes):", "",
                   table.read_text().strip(), ""]
     else:
-        lines += [f"Not run for this study: `python studies/ablations.py --data {out}/collect "
-                  f"--out {out}/{ABLATIONS_DIR} [--coupled-data DIR]`, then `drake-grasp study ... --redo figures`, "
-                  f"puts it here.", ""]
+        lines += [not_run(ablations_command(out)), ""]
     return lines
 
 
@@ -349,12 +359,20 @@ def gelsight_calibration_section(out: Path) -> list:
     return lines
 
 
-def write_report(out, context: dict) -> Path:
-    out = Path(out)
+def read_results(out: Path, context: dict) -> tuple:
+    """(table1, table2, Table 2's statistics, the collection's summary) of the study in `out`:
+    None for a table not written, {} for a collection not finished."""
     table1 = _read(out / "table1" / "table1.json")
     table2 = _read(out / "table2" / "table2.json")
+    statistics = read_statistics(table2, out / "table2") if table2 else None
+    dataset = (context["stages"].get("collect") or {}).get("result") or {}
+    return table1, table2, statistics, dataset
+
+
+def write_report(out, context: dict) -> Path:
+    out = Path(out)
+    table1, table2, statistics, dataset = read_results(out, context)
     stages = context["stages"]
-    dataset = (stages.get("collect") or {}).get("result") or {}
     scale, machine = context["scale"], context["machine"]
     command = context.get("command") or f"drake-grasp study --scale {scale['name']} --out {out}"
     lines = [f"# drake_grasp study, scale `{scale['name']}`", "",
@@ -374,7 +392,6 @@ def write_report(out, context: dict) -> Path:
     lines.append("")
     if table1:
         lines += table1_section(table1)
-    statistics = read_statistics(table2, out / "table2") if table2 else None
     if table2:
         lines += table2_section(table2, statistics)
     lines += ["## Figures", "",

@@ -13,7 +13,6 @@ import math
 from pathlib import Path
 
 from drake_grasp import storage
-from drake_grasp.selection.table2 import read_statistics
 from studies.reproduction import report
 
 RESULTS = "results.md"
@@ -115,20 +114,15 @@ def _table2_lines(table2: dict, statistics: dict) -> list:
 
 def _embedded(out: Path, folder: str, name: str, command: str) -> list:
     path = out / folder / name
-    if path.is_file():
-        return [path.read_text().strip()]
-    return [f"Not run for this study: `{command}`, then `drake-grasp study ... --redo figures`."]
+    return [path.read_text().strip() if path.is_file() else report.not_run(command)]
 
 
 def results_markdown(out, context: dict) -> str:
     """The Results section of the study in `out`, from the files and the context its report reads."""
     out = Path(out)
-    table1 = report._read(out / "table1" / "table1.json")
-    table2 = report._read(out / "table2" / "table2.json")
-    statistics = read_statistics(table2, out / "table2") if table2 else None
+    table1, table2, statistics, dataset = report.read_results(out, context)
     machine, scale = context["machine"], context["scale"]
     stages = context["stages"]
-    dataset = (stages.get("collect") or {}).get("result") or {}
     times = ", ".join(f"{name} {report.duration(record['seconds'] if record else None)}"
                       for name, record in stages.items())
     lines = [f"From `{context.get('command', 'drake-grasp study --scale ' + scale['name'])}`, report written "
@@ -151,12 +145,9 @@ def results_markdown(out, context: dict) -> str:
         lines += ["What it says (the report's discussion; the rule: " + report.VERDICT_RULE + "):", ""]
         lines += verdicts + modality_sentences(table1) + [""]
     lines += ["**Learning curves** (the report's section):", ""]
-    lines += _embedded(out, report.LEARNING_CURVES_DIR, "learning_curves.md",
-                       f"python studies/learning_curves.py --data {out}/collect "
-                       f"--out {out}/{report.LEARNING_CURVES_DIR}")
+    lines += _embedded(out, report.LEARNING_CURVES_DIR, "learning_curves.md", report.learning_curves_command(out))
     lines += ["", "**Ablations** (the report's section):", ""]
-    lines += _embedded(out, report.ABLATIONS_DIR, "ablations.md",
-                       f"python studies/ablations.py --data {out}/collect --out {out}/{report.ABLATIONS_DIR}")
+    lines += _embedded(out, report.ABLATIONS_DIR, "ablations.md", report.ablations_command(out))
     return "\n".join(lines) + "\n"
 
 
