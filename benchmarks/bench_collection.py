@@ -1,12 +1,14 @@
-"""Benchmark: data-collection trials/s on N workers, the default settings against a variant, side by side.
+"""Benchmark: data-collection trials/s on N workers, an old setting against a new one, side by side.
 
     python benchmarks/bench_collection.py [--trials 12] [--workers 2] [--shard-size 3] [--rounds 2]
-                                          [--compare 'procedure: {end_still_hold: true}'] [--objects train]
+                                          [--old 'procedure: {end_still_hold: false}'] [--new '']
+                                          [--objects train]
 
-Collects `--trials` trials (the default scenario: full image sizes, 2 s hold; shards of 3 trials,
-one object per shard, as the small study) into a fresh temporary directory with the default
-scenario ("old") and with the scenario overridden by `--compare` ("new", YAML as a scenario file
-takes it; "" runs the defaults alone), alternating old and new `--rounds` times in this one
+Collects `--trials` trials (shards of 3 trials, one object per shard, as the small study) into a
+fresh temporary directory with the default scenario overridden by `--old` ("old": by default the
+full 2 s hold, as before issue 16) and by `--new` ("new": by default the defaults as they are; YAML
+as a scenario file takes it, "" for none; `--old ''` runs the defaults alone), alternating old and
+new `--rounds` times in this one
 process so that both see the same machine load. Per run it prints trials/s (wall), the workers'
 CPU seconds per trial (time.process_time inside each trial: on a shared machine the steadier
 figure), the share of the workers' time in simulation, rendering and writing, and the success
@@ -49,14 +51,15 @@ def main():
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--shard-size", type=int, default=SMALL_STUDY_SHARD)
     parser.add_argument("--rounds", type=int, default=2)
-    parser.add_argument("--compare", default="procedure: {end_still_hold: true}",
-                        help="scenario YAML for the 'new' runs ('' for the defaults alone)")
+    parser.add_argument("--old", default="procedure: {end_still_hold: false}",
+                        help="scenario YAML for the 'old' runs ('' for the defaults; default: the full hold)")
+    parser.add_argument("--new", default="", help="scenario YAML for the 'new' runs ('' for the defaults)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     objects = resolve_objects(args.objects)
-    settings = {"old": ""} | ({"new": args.compare} if args.compare else {})
+    settings = {"old": args.old} | ({"new": args.new} if args.new != args.old else {})
     print(f"{args.trials} trials in shards of {args.shard_size} (one object per shard), {args.workers} workers, "
-          f"{args.rounds} rounds; new = {args.compare!r}")
+          f"{args.rounds} rounds; old = {args.old!r}, new = {args.new!r}")
     runs = {name: [] for name in settings}
     for k in range(args.rounds):
         for name, scenario_yaml in settings.items():

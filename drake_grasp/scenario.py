@@ -6,11 +6,12 @@ values that make no physical sense, each with a message naming the offending fie
 """
 
 import dataclasses as dc
+import hashlib
 import math
 from pathlib import Path
 
 from pydrake.common.schema import Rotation, Transform
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.geometry import Rgba
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.sensors import CameraConfig
@@ -156,10 +157,11 @@ class ProcedureConfig:
     simulate_transit: bool = False
     # End the hold (Tc) once the object, the gripper and the fingers have been at rest for a
     # window (drake_grasp/still_hold.py) rather than after the full hold_s: the rest of the hold
-    # would simulate a fixed point. It can change outcomes, so it is off unless a paired
+    # would simulate a fixed point. It can change outcomes, so it is on because a paired
     # convergence study backs it (docs/decisions.md, "Collection speed: the profile and ending a
-    # still hold early").
-    end_still_hold: bool = False
+    # still hold early": labels agree on every one of over 300 paired trials); false simulates
+    # every hold in full.
+    end_still_hold: bool = True
 
 
 @dc.dataclass
@@ -283,6 +285,15 @@ def load_scenario(filename: str | None = None, *, data: str | None = None) -> Sc
     if data is not None:
         scenario = _load(data, scenario, lambda: yaml_load_typed(data=data, defaults=scenario), "scenario data")
     return scenario.validate()
+
+
+def resolved_scenario_hash(scenario_yaml: str) -> str:
+    """The hash of the scenario every field of which is filled in (the YAML given over this
+    drake_grasp's defaults): it changes when a default changes, which the YAML's own hash cannot
+    see. Recorded in a collection's manifest (collection/runner.py, read by `drake-grasp replay`) and
+    in an evaluation's identity (selection/runner.py), so a changed default is never resumed into old data."""
+    scenario = load_scenario(data=scenario_yaml) if scenario_yaml else load_scenario()
+    return hashlib.sha256(yaml_dump_typed(scenario, schema=Scenario).encode()).hexdigest()[:16]
 
 
 def _load(text: str, defaults: Scenario, read, where: str) -> Scenario:

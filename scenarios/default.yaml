@@ -191,6 +191,6 @@ procedure:
   lift_m: 0.1
   hold_s: 2.0
   simulate_transit: false
-  end_still_hold: false
+  end_still_hold: true
 compensate_arm_gravity: true
 seed: 0

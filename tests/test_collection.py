@@ -14,7 +14,7 @@ import pytest
 from drake_grasp.collection.runner import CollectionPlan, collect
 from drake_grasp.collection.wear import gel_generations
 from drake_grasp.dataset import Dataset, DatasetError, dataset_info
-from drake_grasp.dataset.schema import image_keys, read_manifest
+from drake_grasp.dataset.schema import image_keys, read_manifest, write_manifest
 from drake_grasp.objects import catalog
 
 
@@ -122,6 +122,19 @@ def test_a_different_collection_in_the_same_directory_is_refused(one_worker, mak
     other = make_plan(seed=12)
     with pytest.raises(ValueError, match="seed"):
         collect(tmp_path, other, workers=1, progress=False)
+
+
+def test_a_collection_made_over_other_defaults_is_not_resumed(one_worker, make_plan, tmp_path):
+    # The same scenario text read over other defaults (a default changed since, say how a hold
+    # ends) is other physics: resuming would mix two simulations in one dataset.
+    for path in one_worker.iterdir():
+        (tmp_path / path.name).write_bytes(path.read_bytes())
+    manifest = read_manifest(tmp_path)
+    manifest["scenario_resolved_hash"] = "0" * 16
+    write_manifest(tmp_path, manifest)
+    with pytest.raises(ValueError, match="other scenario defaults"):
+        collect(tmp_path, make_plan(trials=6), workers=1, progress=False)
+    assert read_manifest(tmp_path) == manifest  # refused before anything is written
 
 
 def test_ray_backend_runs_a_small_collection(one_worker, make_plan, tmp_path):

@@ -2,7 +2,7 @@
 
 import pytest
 
-from drake_grasp.scenario import Scenario, load_scenario
+from drake_grasp.scenario import Scenario, load_scenario, resolved_scenario_hash
 from drake_grasp.station import build_station
 
 
@@ -78,3 +78,10 @@ def test_the_simulated_cameras_and_trainings_camera_geometry_are_the_same_rig():
         width_fov = 2 * np.degrees(np.arctan(camera.width / (2 * camera.focal_x())))
         assert width_fov == pytest.approx(geometry.fov_deg[0], abs=1e-9)
     assert data.depth_camera.position_m[1] - data.rgb_camera.position_m[1] == pytest.approx(rig.KINECT_IR_OFFSET_M)
+
+
+def test_the_resolved_hash_follows_the_physics_not_the_text():
+    # Stating a default changes the text, not the physics; changing it changes the physics.
+    default = resolved_scenario_hash("")
+    assert resolved_scenario_hash("procedure: {end_still_hold: true}") == default
+    assert resolved_scenario_hash("procedure: {end_still_hold: false}") != default

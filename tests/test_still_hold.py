@@ -1,4 +1,4 @@
-"""Ending a still hold (drake_grasp/still_hold.py): what counts as still, and that it is off by default."""
+"""Ending a still hold (drake_grasp/still_hold.py): what counts as still, and that it is the default."""
 
 import numpy as np
 import pytest
@@ -55,7 +55,7 @@ def test_any_motion_restarts_the_window(station):
     assert not squeezing.at_rest(_context_at(station, 1.0, finger_speed_m_per_s=finger_speed))
 
 
-def test_the_full_hold_stays_the_default():
-    # Outcome-changing (docs/decisions.md, "Collection speed: the profile and ending a still hold
-    # early"): off unless a paired convergence study backs turning it on.
-    assert Scenario().procedure.end_still_hold is False
+def test_the_defaults_end_a_still_hold_as_the_scenario_file_says():
+    # Outcome-changing, on since the paired convergence study backs it (docs/decisions.md,
+    # "Collection speed: the profile and ending a still hold early"); false holds the full 2 s.
+    assert Scenario().procedure.end_still_hold is True

@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from drake_grasp.collection.runner import CollectionPlan, resolved_scenario_hash, scenario_for
+from drake_grasp.collection.runner import CollectionPlan, scenario_for
 from drake_grasp.collection.trial import CollectionWorld, TrialSpec, object_description
 from drake_grasp.collection.wear import gel_generations
 from drake_grasp.dataset import Dataset
-from drake_grasp.scenario import Scenario, load_scenario
+from drake_grasp.scenario import Scenario, load_scenario, resolved_scenario_hash
 
 # A difference in these fails the replay; the others are reported.
 CHECKED = ("valid", "label", "theta")

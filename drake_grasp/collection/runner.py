@@ -23,7 +23,6 @@ import os
 import time
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_dump_typed
 from tqdm import tqdm
 
 from drake_grasp import __version__, sensor_models, storage
@@ -41,7 +40,7 @@ from drake_grasp.dataset.schema import (
 )
 from drake_grasp.locking import output_lock
 from drake_grasp.pool import exit_if_orphaned, report, run_tasks, worker_state
-from drake_grasp.scenario import Scenario, gelsight_sensors, load_scenario
+from drake_grasp.scenario import Scenario, gelsight_sensors, load_scenario, resolved_scenario_hash
 
 DEFAULT_SHARD_SIZE = 16
 
@@ -110,14 +109,6 @@ class CollectionPlan:
         return sensor_models.current(gelsight_sensors(scenario))
 
 
-def resolved_scenario_hash(scenario_yaml: str) -> str:
-    """The hash of the scenario every field of which is filled in (the YAML given over this
-    drake_grasp's defaults): it changes when a default changes, which the YAML's own hash cannot
-    see. Recorded in the manifest for `drake-grasp replay` (collection/replay.py)."""
-    scenario = load_scenario(data=scenario_yaml) if scenario_yaml else load_scenario()
-    return hashlib.sha256(yaml_dump_typed(scenario, schema=Scenario).encode()).hexdigest()[:16]
-
-
 def scenario_for(plan: CollectionPlan, object_id: str):
     """The scenario the plan simulates `object_id` in."""
     scenario = load_scenario(data=plan.scenario_yaml) if plan.scenario_yaml else load_scenario()
@@ -179,6 +170,11 @@ def _open_manifest(out_dir: Path, plan: CollectionPlan) -> dict:
         if different:
             raise ValueError(f"{out_dir} holds a different collection ({', '.join(different)} differ); "
                              f"use another --out or the original options")
+        # The same scenario text over other defaults is other physics: never one dataset.
+        resolved, here = manifest.get("scenario_resolved_hash"), resolved_scenario_hash(plan.scenario_yaml)
+        if resolved is not None and resolved != here:
+            raise ValueError(f"{out_dir} was collected with other scenario defaults (a default changed since: "
+                             f"resolved scenario {resolved} there, {here} here); use another --out")
         manifest["trials"] = max(manifest.get("trials", 0), plan.trials)
         manifest.setdefault("scenario_yaml", plan.scenario_yaml)  # its hash matched: the same text
         return manifest

@@ -31,7 +31,7 @@ from drake_grasp import __version__, sensor_models, storage
 from drake_grasp.locking import output_lock
 from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, check_selection
 from drake_grasp.pool import Backend, exit_if_orphaned, run_tasks, worker_state
-from drake_grasp.scenario import gelsight_sensors, load_scenario
+from drake_grasp.scenario import gelsight_sensors, load_scenario, resolved_scenario_hash
 from drake_grasp.selection.proposers import PROPOSERS
 from drake_grasp.selection.scorer import ScorerLoader
 from drake_grasp.selection.world import EvalTrialSpec, EvaluationWorld
@@ -125,6 +125,8 @@ class EvaluationPlan:
         scenario_hash = hashlib.sha256(self.scenario_yaml.encode()).hexdigest()[:16]
         return {"object_ids": list(self.object_ids), "trials_per_object": self.trials_per_object, "seed": self.seed,
                 "scenario_hash": scenario_hash, "gel_generation": list(self.gel_generation),
+                # the defaults the text is read over: a changed default is another evaluation
+                "scenario_resolved_hash": resolved_scenario_hash(self.scenario_yaml),
                 "software_version": __version__}
 
 

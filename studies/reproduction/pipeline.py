@@ -26,7 +26,7 @@ from drake_grasp.collection.runner import CollectionPlan, collect
 from drake_grasp.dataset import Dataset, dataset_info
 from drake_grasp.locking import output_lock
 from drake_grasp.pool import Backend
-from drake_grasp.scenario import Scenario, load_scenario
+from drake_grasp.scenario import Scenario, load_scenario, resolved_scenario_hash
 from drake_grasp.selection.runner import EvaluationPlan
 from drake_grasp.selection.table2 import run_table2
 from drake_grasp.sensor_models import DEFAULT_GELSIGHT_SENSOR, gelsight_sensor_version
@@ -147,8 +147,11 @@ def _run_study(options: StudyOptions, log) -> dict:
     sensor = options.gelsight_sensor
     sensor = {} if sensor == DEFAULT_GELSIGHT_SENSOR else {
         "gelsight_sensor": sensor, "gelsight_sensor_version": gelsight_sensor_version(sensor)}
+    # The scenario with every default filled in: a changed default (say, how a hold ends) is other
+    # physics, so other data; Table 2 simulates it too and inherits it through train -> collect.
+    physics = {"scenario_resolved_hash": resolved_scenario_hash(options.scenario_yaml())}
     collect = Stage(out, "collect", {"objects": list(train_objects), "trials": scale.trials,
-                                     "shard_size": scale.shard_size, "seed": scale.seed, **sensor})
+                                     "shard_size": scale.shard_size, "seed": scale.seed, **sensor, **physics})
     # Networks trained in N processes take N batches a step: other weights, so other stages
     # (one process, the default, keeps the inputs, and the stages, of a study run before).
     world = {"train_world_size": options.train_launcher.world_size} if options.train_launcher.world_size > 1 else {}
