@@ -2,16 +2,23 @@
 
     python benchmarks/bench_selection.py --models RUN1,RUN2 [--objects heldout] [--trials-per-object 2]
                                          [--workers 2] [--proposers random] [--json FILE]
+                                         [--old 'procedure: {end_still_hold: false}']
 
-Runs the data-collection baseline and each model (default scenario: full image sizes, 2 s hold)
-on the same seeded plan in a fresh temporary folder, and prints per scheme: success, mean attempts
-per trial, wall time, worker seconds per trial and per closure, the share of it inside the model,
-and the projected wall time of the full paper-sized evaluation (12 objects x 10 trials) at this
-scheme's measured attempts per trial. The projection assumes the subset's mix of objects and
+Runs the data-collection baseline and each model (the default scenario) on the same seeded plan
+in a fresh temporary folder, and prints per scheme: success, mean attempts per trial, closures per
+second (wall), wall time, worker seconds per trial and per closure, the share of it inside the
+model, and the projected wall time of the full paper-sized evaluation (12 objects x 10 trials) at
+this scheme's measured attempts per trial. The projection assumes the subset's mix of objects and
 attempts is representative; `--trials-per-object 10 --objects heldout` measures the real thing.
+
+`--old YAML` (a scenario override, as a scenario file takes it) runs every scheme first with it
+and then with the defaults, back to back in this one process so that both see the same machine
+load, and prints the ratio new/old of closures/s and of worker seconds per closure; the old
+runs' rows are marked `old`, and `--json` and the projected total are the defaults' runs.
 """
 
 import argparse
+import dataclasses as dc
 import json
 import tempfile
 import time
@@ -37,9 +44,12 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="keep the evaluation folders here (default: a temporary one)")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
+    parser.add_argument("--old", default=None,
+                        help="also run every scheme with this scenario override first, and compare")
     args = parser.parse_args()
     plan = EvaluationPlan(object_ids=resolve_objects(args.objects), trials_per_object=args.trials_per_object,
                           seed=args.seed)
+    settings = {"": plan} if args.old is None else {"old": dc.replace(plan, scenario_yaml=args.old), "": plan}
     schemes = [Scheme("baseline", threshold=args.threshold, max_attempts=args.max_attempts)]
     for model in filter(None, args.models.split(",")):
         for proposer in args.proposers.split(","):
@@ -48,27 +58,29 @@ def main():
     trials = len(plan.object_ids) * plan.trials_per_object
     print(f"{trials} trials per scheme ({len(plan.object_ids)} objects x {plan.trials_per_object}), "
           f"{args.workers} workers")
-    results, start = [], time.perf_counter()
+    results, ratios, start = [], [], time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:
         root = args.out or scratch
         for k, scheme in enumerate(schemes):
-            s = evaluate(plan, scheme, f"{root}/{k}-{scheme.name()}", workers=args.workers, progress=False,
-                         reuse=args.out is not None)
-            per_trial = s["worker_seconds"] / s["trials"]
-            projected = s["wall_seconds"] / s["trials"] * PAPER_TRIALS
-            results.append({"scheme": s["name"], "model": scheme.model, "success": s["total_success"],
-                            "mean_attempts": s["mean_attempts"], "max_attempts_used": s["max_attempts_used"],
-                            "gave_up": s["status_counts"]["gave_up"], "wall_seconds": s["wall_seconds"],
-                            "worker_seconds_per_trial": per_trial, "seconds_per_attempt": s["seconds_per_attempt"],
-                            "model_share": s["score_seconds"] / max(s["worker_seconds"], 1e-9),
-                            "projected_paper_wall_minutes": projected / 60})
-            r = results[-1]
-            print(f"{r['scheme']:>16s}: success {r['success']:.0%}, {r['mean_attempts']:.2f} attempts per trial "
-                  f"(max {r['max_attempts_used']}, {r['gave_up']} gave up); {r['wall_seconds']:.0f} s wall, "
-                  f"{per_trial:.1f} worker-s per trial, {r['seconds_per_attempt']:.1f} per closure "
-                  f"({r['model_share']:.1%} in the model); 12 x 10 trials: about "
-                  f"{r['projected_paper_wall_minutes']:.0f} min",
-                  flush=True)
+            for setting, setting_plan in settings.items():
+                s = evaluate(setting_plan, scheme, f"{root}/{k}-{scheme.name()}{'-' + setting if setting else ''}",
+                             workers=args.workers, progress=False, reuse=args.out is not None)
+                r = _row(s, scheme)
+                print(f"{r['scheme'] + (' ' + setting if setting else ''):>20s}: success {r['success']:.0%}, "
+                      f"{r['mean_attempts']:.2f} attempts per trial (max {r['max_attempts_used']}, {r['gave_up']} "
+                      f"gave up); {r['closures_per_second']:.3f} closures/s, {r['wall_seconds']:.0f} s wall, "
+                      f"{r['worker_seconds_per_trial']:.1f} worker-s per trial, {r['seconds_per_attempt']:.1f} per "
+                      f"closure ({r['model_share']:.1%} in the model); 12 x 10 trials: about "
+                      f"{r['projected_paper_wall_minutes']:.0f} min", flush=True)
+                if setting:
+                    old = r
+                    continue
+                results.append(r)
+                if args.old is not None:
+                    ratios.append((r["closures_per_second"] / old["closures_per_second"],
+                                   r["seconds_per_attempt"] / old["seconds_per_attempt"]))
+                    print(f"{'':>20s}  new/old: closures/s x{ratios[-1][0]:.2f}, worker-s per closure "
+                          f"x{ratios[-1][1]:.2f}", flush=True)
     total = sum(r["projected_paper_wall_minutes"] for r in results)
     print(f"measured {time.perf_counter() - start:.0f} s in all; the paper's Table 2 with these schemes: "
           f"about {total:.0f} min with {args.workers} workers")
@@ -76,6 +88,18 @@ def main():
         with open(args.json, "w") as f:
             json.dump({"plan": plan.identity(), "workers": args.workers, "schemes": results,
                        "projected_table2_minutes": total}, f, indent=1)
+
+
+def _row(s: dict, scheme: Scheme) -> dict:
+    """One evaluation's figures, from its summary (runner.evaluate)."""
+    return {"scheme": s["name"], "model": scheme.model, "success": s["total_success"],
+            "mean_attempts": s["mean_attempts"], "max_attempts_used": s["max_attempts_used"],
+            "gave_up": s["status_counts"]["gave_up"], "wall_seconds": s["wall_seconds"],
+            "closures_per_second": s["attempts_total"] / s["wall_seconds"],
+            "worker_seconds_per_trial": s["worker_seconds"] / s["trials"],
+            "seconds_per_attempt": s["seconds_per_attempt"],
+            "model_share": s["score_seconds"] / max(s["worker_seconds"], 1e-9),
+            "projected_paper_wall_minutes": s["wall_seconds"] / s["trials"] * PAPER_TRIALS / 60}
 
 
 if __name__ == "__main__":

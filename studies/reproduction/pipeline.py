@@ -48,27 +48,29 @@ STAGES = ("collect", "table1", "train", "table2", "figures")
 RETRAINED = ("vision", "tactile_vision")  # the paper's Table 2 models, retrained on every object
 
 # Rates measured on this project's 2-core CPU machine, for the estimate printed at the start; a
-# rough guide, not a promise (the load of the machine changes them by 2x).
-# Collection, 2026-12-15 with issue 14's sensors (640 x 360 colour, 512 x 424 Kinect depth, the
-# bonded gel): the small study's 318 trials in 106 shards of 3 took 758 s on 2 workers with
-# nothing else running (cc0d3cf), 1516 worker-s; at 5.3 s per shard (one station build per
-# object, measured 2026-12-13) that leaves 3.0 s per trial (2.6 with the old 320 x 180 cameras).
-COLLECT_S_PER_TRIAL = 3.0
-COLLECT_S_PER_SHARD = 5.3
+# rough guide, not a promise (the load of the machine changes them by 2x). All from the README's
+# main job on a clean clone at d144a21, 2026-12-23, cores otherwise idle (study-small/report.md:
+# collect 15.5 min, table1 20.0, train 6.4, table2 20.9, figures 1.1).
+# Collection, still holds ended early (procedure.end_still_hold): 318 trials in 106 shards of 3,
+# 930 s on 2 workers; the trials took 5.6 worker-s each, which leaves 0.75 s per shard (the
+# station build; 0.45-0.50 s CPU in benchmarks/bench_trial_profile.py).
+COLLECT_S_PER_TRIAL = 5.6
+COLLECT_S_PER_SHARD = 0.75
 # Training seconds per (trial x network) for the whole schedule of a config, wall time with
-# Table 1's two one-thread runs at once. cpu, 2026-12-15 (front cameras at 96 / 84 px): the small
-# study's Table 1, 21 trainings on ~254 trials each, took 606-660 s, 0.12 s; its retraining (the
-# two camera networks on all 318 trials, one after another with one thread) took 216 s, 2.8 times
-# that rate (RETRAIN_FACTOR). gpu on a CPU is the cpu figure scaled by ResNet-50-at-224 over
-# ResNet-18-at-84 FLOPs and 20/10 epochs: a guess.
-TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.12, "tiny": 0.004, "gpu": 5.0, "paper": 5.0}
-RETRAIN_FACTOR = 2.8
+# Table 1's two one-thread runs at once. cpu: the small study's Table 1 (21 trainings on ~254
+# trials each, with its calibration, SVM and reference rows) took 1200 s, 0.22 s; its retraining
+# (the two camera networks on all 318 trials, one after another with one thread) took 384 s, 2.7
+# times that rate (RETRAIN_FACTOR). tiny: 2026-12-15. gpu on a CPU is the cpu figure scaled by
+# ResNet-50-at-224 over ResNet-18-at-84 FLOPs and 20/10 epochs: a guess.
+TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.22, "tiny": 0.004, "gpu": 9.2, "paper": 9.2}
+RETRAIN_FACTOR = 2.7
 # Table 2, per scheme and trial: the lift, hold and per-task station builds (the small study's
-# baseline: 28 s x 2 workers / 24 trials), then per closure of a model (worker seconds,
-# evaluation.json of the full 12 x 10 evaluation: 0.98 tactile + vision, 0.86 vision).
-BASELINE_S_PER_TRIAL = 2.3
-SELECTION_S_PER_ATTEMPT = 0.95
-EXPECTED_ATTEMPTS = 19.0  # a 320-grasp model's closures per trial (docs/decisions.md, "Closed-loop grasp selection")
+# baseline: 101 worker-s / 36 trials), then per closure of a model (worker seconds, each rejected
+# closure re-imaging the scene: 2.13 vision, 2.22 tactile + vision), and the closures per trial of
+# the small study's two models (20.2 vision, 9.0 tactile + vision: 14.6 on average).
+BASELINE_S_PER_TRIAL = 2.8
+SELECTION_S_PER_ATTEMPT = 2.2
+EXPECTED_ATTEMPTS = 14.6
 
 
 @dc.dataclass

@@ -41,13 +41,13 @@ class StudyScale:
 
 SCALES = {
     # 3 grasps of each of the 106 training objects (one shard of 3 per object), the cpu training
-    # preset, and 3 trials of each held-out object with at most 25 closures: about 45 minutes on
-    # a 2-core machine (the estimate printed at the start says where the time goes). Table 2's
-    # trials per object are sized by power within the time limit: 15 points would need 176 pairs
-    # (about 15 per object, an hour and a half of Table 2 alone at the measured rate), so the
-    # small scale takes the most that keep the study within 45 minutes, 3 (36 pairs, 34 points
-    # detectable); 4 would take it to about 49 (docs/decisions.md, "Table 2 statistics and
-    # honest verdicts").
+    # preset, and 3 trials of each held-out object with at most 25 closures. Table 2's trials per
+    # object were sized by power within issue 15's 45 minutes at the rates of 2026-12-15: 15
+    # points would need 176 pairs (about 15 per object, an hour and a half of Table 2 alone), so
+    # the small scale took the most that kept the study within 45 minutes then, 3 (36 pairs, 34
+    # points detectable; docs/decisions.md, "Table 2 statistics and honest verdicts"). At the
+    # rates measured 2026-12-23 (pipeline.py) it takes 64 minutes, and collection and training
+    # alone take 41: no Table 2 size meets 45 minutes there (tests/test_study.py marks it).
     "small": StudyScale(
         name="small", trials=318, shard_size=3, train_config="cpu", trials_per_object=3, max_attempts=25,
         summary=f"318 grasps (3 per training object), cpu training preset (ResNet-18, cameras at {FRONT_CROP_CPU} px, "
