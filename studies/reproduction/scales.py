@@ -47,7 +47,7 @@ SCALES = {
     # the small scale took the most that kept the study within 45 minutes then, 3 (36 pairs, 34
     # points detectable; docs/decisions.md, "Table 2 statistics and honest verdicts"). At the
     # rates measured 2026-12-23 (pipeline.py) it takes 64 minutes, and collection and training
-    # alone take 41: no Table 2 size meets 45 minutes there (tests/test_study.py marks it).
+    # alone take 42: no Table 2 size meets 45 minutes there (tests/test_study.py marks it).
     "small": StudyScale(
         name="small", trials=318, shard_size=3, train_config="cpu", trials_per_object=3, max_attempts=25,
         summary=f"318 grasps (3 per training object), cpu training preset (ResNet-18, cameras at {FRONT_CROP_CPU} px, "
