@@ -58,7 +58,7 @@ def main():
     trials = len(plan.object_ids) * plan.trials_per_object
     print(f"{trials} trials per scheme ({len(plan.object_ids)} objects x {plan.trials_per_object}), "
           f"{args.workers} workers")
-    results, ratios, start = [], [], time.perf_counter()
+    results, start = [], time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:
         root = args.out or scratch
         for k, scheme in enumerate(schemes):
@@ -77,10 +77,9 @@ def main():
                     continue
                 results.append(r)
                 if args.old is not None:
-                    ratios.append((r["closures_per_second"] / old["closures_per_second"],
-                                   r["seconds_per_attempt"] / old["seconds_per_attempt"]))
-                    print(f"{'':>20s}  new/old: closures/s x{ratios[-1][0]:.2f}, worker-s per closure "
-                          f"x{ratios[-1][1]:.2f}", flush=True)
+                    print(f"{'':>20s}  new/old: closures/s x{r['closures_per_second'] / old['closures_per_second']:.2f}"
+                          f", worker-s per closure x{r['seconds_per_attempt'] / old['seconds_per_attempt']:.2f}",
+                          flush=True)
     total = sum(r["projected_paper_wall_minutes"] for r in results)
     print(f"measured {time.perf_counter() - start:.0f} s in all; the paper's Table 2 with these schemes: "
           f"about {total:.0f} min with {args.workers} workers")

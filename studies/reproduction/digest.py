@@ -134,8 +134,8 @@ def unmeasured_digest(digest: dict, golden_file, kind: dict | None = None) -> st
         lines = [f"the digest {digest} is not the one measured on this kind of machine ({kind}) in {golden_file}:"]
         checked = same_kind
     else:
-        outcomes = {json.dumps({s: entry["digest"].get(s) for s in OUTCOME_STAGES}) for entry in measured}
-        if len(outcomes) == 1 and {s: digest.get(s) for s in OUTCOME_STAGES} == json.loads(outcomes.pop()):
+        pinned = [{s: entry["digest"].get(s) for s in OUTCOME_STAGES} for entry in measured]
+        if all(outcome == pinned[0] for outcome in pinned) and {s: digest.get(s) for s in OUTCOME_STAGES} == pinned[0]:
             return None
         lines = [f"on a kind of machine not measured in {golden_file} ({kind}), the outcomes "
                  f"({', '.join(OUTCOME_STAGES)}) of {digest} are not the pinned ones:"]
