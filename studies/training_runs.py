@@ -44,7 +44,7 @@ def preset_splits(store: Dataset, trials, config) -> list:
 
 
 def job_config(config, cached: bool):
-    """The config a run trains with when config.evaluate.jobs run at once (table1.py _run_jobs):
+    """The config a run trains with when config.evaluate.jobs run at once (training/launch.py run_jobs):
     train.threads per job (the config's count, else cores / jobs), loading in-process from a cache."""
     jobs = max(1, config.evaluate.jobs)
     threads = threads_per_job(config.train, jobs, os.cpu_count() or 1)

@@ -147,6 +147,28 @@ def test_the_thread_count_comes_from_the_config_not_the_machine(data_dir, tmp_pa
     assert threads_per_job(load_config("gpu").train, jobs=2, cpus=64) == 32  # threads 0: cores / jobs
 
 
+def test_runs_side_by_side_train_the_weights_of_runs_one_after_another(data_dir, tmp_path):
+    """run_jobs (training/launch.py), as the study retrains its Table 2 networks: two runs in spawned
+    processes at once give bit for bit the weights the same runs give one after another."""
+    from safetensors.torch import load_file
+
+    from training.launch import run_jobs
+
+    trials = valid_trials(Dataset(data_dir))
+    weights = {}
+    for jobs_at_once in (1, 2):
+        config = load_config("tiny", ["train.epochs=1", "train.threads=1", f"evaluate.jobs={jobs_at_once}"])
+        jobs = [dict(data_dir=str(data_dir), variant=variant, out_dir=str(tmp_path / f"{jobs_at_once}" / variant),
+                     config=config, train_trials=trials, test_trials=None, extra={"split": "all-objects"})
+                for variant in ("tactile_left", "vision")]
+        run_jobs(jobs, config, cache_dir=None, progress=False)
+        weights[jobs_at_once] = {variant: load_file(tmp_path / f"{jobs_at_once}" / variant / CHECKPOINT)
+                                 for variant in ("tactile_left", "vision")}
+    for variant in ("tactile_left", "vision"):
+        one, two = weights[1][variant], weights[2][variant]
+        assert one.keys() == two.keys() and all(torch.equal(one[k], two[k]) for k in one), variant
+
+
 def test_train_command(data_dir, tmp_path):
     out = tmp_path / "run"
     assert _cli(["train", "--data", str(data_dir), "--model", "tactile_right", "--out", str(out),

@@ -13,6 +13,7 @@ those of one process (the README states the measured difference in test accuracy
 """
 
 import dataclasses as dc
+import functools
 import json
 import os
 import subprocess
@@ -64,6 +65,51 @@ def launch(job: dict, launcher: TrainLauncher, *, progress: bool = True) -> dict
         raise RuntimeError(f"torchrun training of {job['variant']} into {out} failed (exit {done.returncode}); "
                            f"its ranks' errors are printed above")
     return json.loads((out / METRICS).read_text())
+
+
+def job_label(job: dict) -> str:
+    """'vision split 2' for a Table 1 split's run, 'vision (all-objects)' for a retraining."""
+    split = job.get("extra", {}).get("split")
+    return f"{job['variant']} split {split['split']}" if isinstance(split, dict) else f"{job['variant']} ({split})"
+
+
+def _run_job(job: dict, cache_dir, progress: bool, launcher: TrainLauncher = IN_PROCESS) -> str:
+    from training.cache import ResizedCache  # imports torch: only where a run starts
+
+    if progress:
+        print(f"training {job_label(job)} on {len(job['train_trials'])} trials", flush=True)
+    cache = None if cache_dir is None else ResizedCache(cache_dir)
+    metrics = launch({**job, "cache": cache}, launcher, progress=progress)
+    accuracy = metrics.get("test_accuracy")
+    return job_label(job) + ("" if accuracy is None else f": test accuracy {accuracy:.3f}")
+
+
+def run_jobs(jobs: list, config, *, cache_dir, progress: bool, launcher: TrainLauncher = IN_PROCESS) -> None:
+    """Training runs (launch()'s jobs, without their cache: `cache_dir` is the ResizedCache
+    folder they share, or None), one after another, or config.evaluate.jobs at a time in spawned
+    processes that share the cores (each with config.train.threads torch threads, or cores / jobs
+    when that is 0; loading in-process). A run's weights do not depend on which: the thread count
+    is the config's and the augmentation is seeded per item (training/dataset.py). With torchrun,
+    one after another, each in its N processes."""
+    from drake_grasp.pool import run_tasks
+    from training.config import threads_per_job
+
+    if launcher.name == "torchrun":
+        for job in jobs:
+            _run_job(job, cache_dir, progress, launcher)
+        return
+    together = config.evaluate.jobs > 1 and len(jobs) > 1
+    if together:
+        threads = threads_per_job(config.train, config.evaluate.jobs, os.cpu_count() or 1)
+        workers = 0 if cache_dir is not None else config.data.num_workers
+        for job in jobs:
+            job["config"] = dc.replace(job["config"], train=dc.replace(job["config"].train, threads=threads),
+                                       data=dc.replace(job["config"].data, num_workers=workers))
+    # Runs side by side print one line each as they finish, not their interleaved progress bars.
+    run = functools.partial(_run_job, cache_dir=cache_dir, progress=progress and not together)
+    for done, line in enumerate(run_tasks(run, jobs, workers=config.evaluate.jobs if together else 1), 1):
+        if progress and together:
+            print(f"[{done}/{len(jobs)}] {line}", flush=True)
 
 
 def job_to_data(job: dict) -> dict:

@@ -19,10 +19,7 @@ so an interrupted table resumes where it stopped. The folder is locked while the
 (drake_grasp/locking.py) and every file is written whole or not at all (storage.py).
 """
 
-import dataclasses as dc
-import functools
 import json
-import os
 import time
 from pathlib import Path
 
@@ -31,14 +28,13 @@ import numpy as np
 from drake_grasp import storage
 from drake_grasp.dataset import Dataset
 from drake_grasp.locking import output_lock
-from drake_grasp.pool import LOCAL, Backend, run_tasks
+from drake_grasp.pool import LOCAL, Backend
 from training import ceiling, svm
-from training.cache import ResizedCache, build_cache
+from training.cache import build_cache
 from training.calibration import ECE_BINS, calibration_error, pooled_confident, probabilities, reliability
-from training.config import threads_per_job
 from training.dataset import valid_trials
 from training.evaluate import chance_accuracy, mean_and_stderr
-from training.launch import IN_PROCESS, TrainLauncher, launch
+from training.launch import IN_PROCESS, TrainLauncher, run_jobs
 from training.remote import train_on_ray
 from training.splits import object_splits
 from training.train import METRICS, missing_inputs
@@ -153,8 +149,8 @@ def _run_table1(*, data_dir, out_dir: Path, config, networks, progress, allow_mi
     if backend.name == "ray":
         train_on_ray(jobs, launcher, backend, workers=max(1, config.evaluate.jobs), progress=progress)
     else:
-        _run_jobs(jobs, config, cache_dir=out_dir / "resize_cache" if cache is not None else None,
-                  progress=progress, launcher=launcher)
+        run_jobs(jobs, config, cache_dir=out_dir / "resize_cache" if cache is not None else None,
+                 progress=progress, launcher=launcher)
     runs = {variant: [] for variant in networks}
     for split in splits:
         for variant in networks:
@@ -223,39 +219,6 @@ def untrainable(store: Dataset, networks) -> dict:
     (the real dataset has no depth and no gripper pose)."""
     missing = {variant: missing_inputs(store, variant) for variant in networks}
     return {variant: names for variant, names in missing.items() if names}
-
-
-def _run_job(job: dict, cache_dir, progress: bool, launcher: TrainLauncher = IN_PROCESS) -> str:
-    if progress:
-        print(f"training {job['variant']} (split {job['extra']['split']['split']}) on "
-              f"{len(job['train_trials'])} trials", flush=True)
-    cache = None
-    if cache_dir is not None:
-        cache = ResizedCache(cache_dir)
-    metrics = launch({**job, "cache": cache}, launcher, progress=progress)
-    return f"{job['variant']} split {job['extra']['split']['split']}: test accuracy {metrics['test_accuracy']:.3f}"
-
-
-def _run_jobs(jobs: list, config, *, cache_dir, progress: bool, launcher: TrainLauncher = IN_PROCESS) -> None:
-    """The training runs, one after another, or config.evaluate.jobs at a time in spawned
-    processes that share the cores (each with config.train.threads torch threads, or cores / jobs
-    when that is 0; loading in-process). With torchrun, one after another, each in its N processes."""
-    if launcher.name == "torchrun":
-        for job in jobs:
-            _run_job(job, cache_dir, progress, launcher)
-        return
-    together = config.evaluate.jobs > 1 and len(jobs) > 1
-    if together:
-        threads = threads_per_job(config.train, config.evaluate.jobs, os.cpu_count() or 1)
-        workers = 0 if cache_dir is not None else config.data.num_workers
-        for job in jobs:
-            job["config"] = dc.replace(job["config"], train=dc.replace(job["config"].train, threads=threads),
-                                       data=dc.replace(job["config"].data, num_workers=workers))
-    # Runs side by side print one line each as they finish, not their interleaved progress bars.
-    run = functools.partial(_run_job, cache_dir=cache_dir, progress=progress and not together)
-    for done, line in enumerate(run_tasks(run, jobs, workers=config.evaluate.jobs if together else 1), 1):
-        if progress and together:
-            print(f"[{done}/{len(jobs)}] {line}", flush=True)
 
 
 def markdown(result: dict) -> str:

@@ -38,7 +38,7 @@ from studies.reproduction.summary import write_results
 from training.cache import build_cache
 from training.config import load_config
 from training.dataset import valid_trials
-from training.launch import TrainLauncher, launch
+from training.launch import TrainLauncher, run_jobs
 from training.remote import train_on_ray
 from training.scorer import CHECKPOINTS
 from training.table1 import run_table1
@@ -58,12 +58,14 @@ COLLECT_S_PER_TRIAL = 5.6
 COLLECT_S_PER_SHARD = 0.75
 # Training seconds per (trial x network) for the whole schedule of a config, wall time with
 # Table 1's two one-thread runs at once. cpu: the small study's Table 1 (21 trainings on ~254
-# trials each, with its calibration, SVM and reference rows) took 1200 s, 0.22 s; its retraining
-# (the two camera networks on all 318 trials, one after another with one thread) took 384 s, 2.7
-# times that rate (RETRAIN_FACTOR). tiny: 2026-12-15. gpu on a CPU is the cpu figure scaled by
+# trials each, with its calibration, SVM and reference rows) took 1200 s, 0.22 s. Its retraining
+# (the two camera networks on all 318 trials) took 384 s one after another with one thread; side
+# by side as Table 1's runs (run_jobs, since 2026-12-23, the same weights bit for bit) 264 s, 1.9
+# times the Table 1 rate (RETRAIN_FACTOR; the stage's _retrain run alone on that study's
+# collection, cores otherwise idle). tiny: 2026-12-15. gpu on a CPU is the cpu figure scaled by
 # ResNet-50-at-224 over ResNet-18-at-84 FLOPs and 20/10 epochs: a guess.
 TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.22, "tiny": 0.004, "gpu": 9.2, "paper": 9.2}
-RETRAIN_FACTOR = 2.7
+RETRAIN_FACTOR = 1.9
 # Table 2, per scheme and trial: the lift, hold and per-task station builds (the small study's
 # baseline: 101 worker-s / 36 trials), then per closure of a model (worker seconds, each rejected
 # closure re-imaging the scene: 2.13 vision, 2.22 tactile + vision), and the closures per trial of
@@ -269,24 +271,24 @@ def _table1(folder: Path, data: Path, config, scale: StudyScale, options: StudyO
 def _retrain(folder: Path, data: Path, config, options: StudyOptions) -> dict:
     """The Table 2 networks on every valid trial (the paper retrained on train + test)."""
     trials = valid_trials(Dataset(data))
-    cache = None
+    cache_dir = None
     if config.data.resize_cache:  # one cache for both networks
-        cache = build_cache(data, trials, config.data, folder / "resize_cache",
-                            num_workers=config.data.num_workers, progress=options.progress)
+        cache_dir = folder / "resize_cache"
+        build_cache(data, trials, config.data, cache_dir, num_workers=config.data.num_workers,
+                    progress=options.progress)
     jobs = []
     for variant in RETRAINED:
         run = folder / variant
         metrics = _finished_run(run, config, len(trials))
         if metrics is None:
             jobs.append(dict(data_dir=str(data), variant=variant, out_dir=str(run), config=config,
-                             train_trials=trials, test_trials=None, cache=cache,
+                             train_trials=trials, test_trials=None,
                              extra={"split": "all-objects", "config_dict": config.to_dict()}))
     if options.backend.name == "ray":  # the networks side by side, on whichever nodes are free
         train_on_ray(jobs, options.train_launcher, options.backend, workers=options.workers,
                      progress=options.progress)
-    else:
-        for job in jobs:
-            launch(job, options.train_launcher, progress=options.progress)
+    else:  # side by side as Table 1's runs (config.evaluate.jobs at once): the same weights, sooner
+        run_jobs(jobs, config, cache_dir=cache_dir, progress=options.progress, launcher=options.train_launcher)
     summary = {}
     for variant in RETRAINED:
         metrics = _finished_run(folder / variant, config, len(trials))
