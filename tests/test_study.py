@@ -66,7 +66,7 @@ def test_scales_and_object_selections():
 
 
 @pytest.mark.xfail(strict=True, reason="issue 15, open: at the rates measured 2026-12-23 (studies/reproduction/"
-                   "pipeline.py) the small study takes 64 min on 2 cores, not 45; an XPASS means it fits again")
+                   "pipeline.py) the small study takes about 62 min on 2 cores, not 45; an XPASS means it fits again")
 def test_the_small_scale_fits_its_budget_at_the_measured_rates():
     small = get_scale("small")
     seconds = estimate_seconds(small, "cpu", workers=2, cuda=False)

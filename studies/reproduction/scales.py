@@ -46,8 +46,9 @@ SCALES = {
     # points would need 176 pairs (about 15 per object, an hour and a half of Table 2 alone), so
     # the small scale took the most that kept the study within 45 minutes then, 3 (36 pairs, 34
     # points detectable; docs/decisions.md, "Table 2 statistics and honest verdicts"). At the
-    # rates measured 2026-12-23 (pipeline.py) it takes 64 minutes, and collection and training
-    # alone take 42: no Table 2 size meets 45 minutes there (tests/test_study.py marks it).
+    # rates measured 2026-12-23 (pipeline.py) it takes about 62 minutes (59 measured on a clean
+    # clone at 187fd08), and collection and training alone take 36-40: no Table 2 size meets 45
+    # minutes there (tests/test_study.py marks it).
     "small": StudyScale(
         name="small", trials=318, shard_size=3, train_config="cpu", trials_per_object=3, max_attempts=25,
         summary=f"318 grasps (3 per training object), cpu training preset (ResNet-18, cameras at {FRONT_CROP_CPU} px, "
