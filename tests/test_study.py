@@ -65,7 +65,7 @@ def test_scales_and_object_selections():
     assert paper.trials == 9269 and paper.trials_per_object == 10 and paper.max_attempts == 50
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15, open: at the rates measured 2026-12-23 (studies/reproduction/"
+@pytest.mark.xfail(strict=True, reason="issue 15, blocked: at the rates measured 2026-12-23 (studies/reproduction/"
                    "pipeline.py) the small study takes about 62 min on 2 cores, not 45; an XPASS means it fits again")
 def test_the_small_scale_fits_its_budget_at_the_measured_rates():
     small = get_scale("small")

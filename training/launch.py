@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from drake_grasp import storage
+from drake_grasp.pool import run_tasks
+from training.config import threads_per_job
 
 LAUNCHERS = ("local", "torchrun")
 JOB_FILE = "launch.json"
@@ -91,9 +93,6 @@ def run_jobs(jobs: list, config, *, cache_dir, progress: bool, launcher: TrainLa
     when that is 0; loading in-process). A run's weights do not depend on which: the thread count
     is the config's and the augmentation is seeded per item (training/dataset.py). With torchrun,
     one after another, each in its N processes."""
-    from drake_grasp.pool import run_tasks
-    from training.config import threads_per_job
-
     if launcher.name == "torchrun":
         for job in jobs:
             _run_job(job, cache_dir, progress, launcher)
