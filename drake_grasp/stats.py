@@ -1,6 +1,6 @@
 """The statistics the study reports (docs/decisions.md, "Table 2 statistics and honest verdicts"):
-binomial intervals, the paired test, its power, and the rule that compares a difference of ours
-with the paper's. Plain numbers in, plain numbers out: no project imports.
+binomial intervals, the paired tests, their power, and the rule that compares a difference of ours
+with the paper's. Plain numbers (and numpy arrays) in, plain numbers out: no project imports.
 
 - `wilson_interval`: Wilson's score interval for a success rate (Wilson 1927; Newcombe 1998,
   method 3), which stays inside [0, 1] and is not empty at 0 or n successes, unlike the normal one.
@@ -9,11 +9,15 @@ with the paper's. Plain numbers in, plain numbers out: no project imports.
 - `success_within`: the share of trials that succeeded using at most k closures, k = 1..cap.
 - `pairs_needed`, `detectable_difference`: McNemar's sample size and power by Connor (1987).
 - `compare_with_paper`: agrees / same direction, different size / disagrees.
+- `bootstrap_accuracy`, `paired_comparison`: Table 1's accuracies and paired row comparisons,
+  resampling whole test objects; `trials_needed`: the test trials a margin needs (issue 28).
 """
 
 import dataclasses as dc
 import math
 from statistics import NormalDist
+
+import numpy as np
 
 ALPHA = 0.05  # two-sided significance level of every test and interval here
 POWER = 0.8  # the power a comparison is sized for (issue 15)
@@ -155,3 +159,91 @@ def compare_with_paper(ours: float, ours_se: float, paper: float, paper_se: floa
     else:
         verdict = AGREES if gap <= tolerance else DIFFERENT_SIZE
     return Comparison(verdict, gap, tolerance, paper_se is not None)
+
+
+# ---- Table 1: accuracies over objects, and paired comparisons (issue 28) ---------------------
+# Table 1's test trials come in clusters: the grasps of one object share its shape, mass and
+# friction, so they are not independent draws, and an interval that treats them as such is too
+# narrow. Every interval and paired test below resamples whole objects (the cluster bootstrap,
+# Davison & Hinkley 1997, section 3.8), and every comparison is paired on the same test trials:
+# both rows' predictions of one grasp go into one resample together.
+
+BOOTSTRAP_RESAMPLES = 2000  # percentile intervals at 95%: the 2.5% tails hold 50 resamples each
+PAIRED_RULE = ("row A is above row B when the 95% interval of A - B, from a bootstrap over the test objects "
+               "with both rows' predictions of each grasp paired, lies above zero; below when it lies below "
+               "zero; otherwise this run cannot tell them apart")
+ABOVE, BELOW, UNDECIDED = "above", "below", "cannot tell"
+
+
+def _object_sums(values: dict, groups) -> tuple:
+    """(the sorted group labels, {name: (groups,) per-group sums of values[name]}, (groups,) trial counts)."""
+    labels, inverse = np.unique(np.asarray(groups), return_inverse=True)
+    sums = {name: np.bincount(inverse, weights=np.asarray(v, float), minlength=len(labels))
+            for name, v in values.items()}
+    return labels, sums, np.bincount(inverse, minlength=len(labels)).astype(float)
+
+
+def _resampled_weights(groups: int, resamples: int, seed: int) -> np.ndarray:
+    """(resamples, groups) how often each group is drawn in each resample (groups drawn with replacement)."""
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, groups, size=(resamples, groups))
+    return np.stack([np.bincount(row, minlength=groups) for row in draws]).astype(float)
+
+
+def _check_trials(*arrays) -> None:
+    lengths = {len(a) for a in arrays}
+    if len(lengths) != 1 or 0 in lengths:
+        raise ValueError(f"need the same, non-zero number of trials in each array, got {sorted(lengths)}")
+
+
+def bootstrap_accuracy(correct, groups, *, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0,
+                       alpha: float = ALPHA) -> dict:
+    """{"accuracy", "interval": (low, high), "objects", "trials"}: the share of `correct` (0/1 per
+    test trial) and its percentile interval at 1 - alpha from `resamples` resamples of whole
+    groups (objects), each resample's accuracy its correct trials over its trials."""
+    correct = np.asarray(correct, float)
+    _check_trials(correct, groups)
+    _, sums, counts = _object_sums({"correct": correct}, groups)
+    weights = _resampled_weights(len(counts), resamples, seed)
+    accuracy = weights @ sums["correct"] / (weights @ counts)
+    low, high = np.quantile(accuracy, [alpha / 2, 1 - alpha / 2])
+    return {"accuracy": float(correct.mean()), "interval": (float(low), float(high)), "objects": len(counts),
+            "trials": len(correct)}
+
+
+def paired_comparison(correct_a, correct_b, groups, *, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0,
+                      alpha: float = ALPHA) -> dict:
+    """Row A against row B on the same test trials (0/1 correct per trial, in the same order):
+    "difference" (accuracy A - B), its percentile "interval" from the object bootstrap, the
+    bootstrap's two-sided "p" (twice the smaller share of resamples on either side of zero, at
+    least 1 / resamples), McNemar's exact p over the trials as if independent ("mcnemar_p", for
+    reference: it ignores the objects), the discordant counts, and the "verdict" by PAIRED_RULE."""
+    a, b = np.asarray(correct_a, float), np.asarray(correct_b, float)
+    _check_trials(a, b, groups)
+    _, sums, counts = _object_sums({"difference": a - b}, groups)
+    weights = _resampled_weights(len(counts), resamples, seed)
+    differences = weights @ sums["difference"] / (weights @ counts)
+    low, high = np.quantile(differences, [alpha / 2, 1 - alpha / 2])
+    tail = min(np.mean(differences <= 0), np.mean(differences >= 0))
+    only_a, only_b = int(np.sum((a == 1) & (b == 0))), int(np.sum((a == 0) & (b == 1)))
+    verdict = ABOVE if low > 0 else BELOW if high < 0 else UNDECIDED
+    return {"difference": float(a.mean() - b.mean()), "interval": (float(low), float(high)),
+            "se": float(differences.std(ddof=1)), "p": float(max(min(1.0, 2 * tail), 1 / resamples)),
+            "only_a": only_a, "only_b": only_b, "mcnemar_p": mcnemar_p(only_a, only_b), "verdict": verdict,
+            "objects": len(counts), "trials": len(a)}
+
+
+def trials_needed(margin: float, se: float, trials: int, *, alpha: float = ALPHA, power: float = POWER) -> int | None:
+    """Test trials at which a true difference `margin` (a fraction) is detected at two-sided level
+    `alpha` with `power`, given that `trials` trials measured its standard error as `se`: the
+    normal approximation n = trials (z_{1-alpha/2} + z_power)^2 se^2 / margin^2, assuming the
+    standard error falls as one over the root of the trials (more grasps of the same kind of
+    objects). None for a margin of zero or less: no number of trials detects a difference that
+    is not there."""
+    if trials <= 0 or se < 0 or not all(math.isfinite(v) for v in (margin, se)):
+        raise ValueError(f"trials_needed: need trials > 0 and finite margin and se >= 0, got {margin}, {se}, {trials}")
+    if margin <= 0:
+        return None
+    normal = NormalDist()
+    z = normal.inv_cdf(1 - alpha / 2) + normal.inv_cdf(power)
+    return max(1, math.ceil(trials * (z * se / margin) ** 2 - 1e-9))

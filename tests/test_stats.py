@@ -4,10 +4,12 @@ verdicts"): numbers worked by hand or taken from the literature, not from the co
 import json
 import math
 
+import numpy as np
 import pytest
 
 from drake_grasp import stats
 from drake_grasp.selection import table2
+from drake_grasp.stats import ABOVE, BELOW, UNDECIDED, bootstrap_accuracy, mcnemar_p, paired_comparison, trials_needed
 
 
 def test_wilson_interval_by_hand_and_against_newcombe():
@@ -143,3 +145,84 @@ def test_table2_statistics_are_written_and_read_back_or_recomputed_for_an_older_
     assert "| k = 1 | k = 2 | k = 3 |" in text and "| Tactile + vision | 17% | 50% | 83% |" in text
     # paired standard error: sqrt((3/6 + 1/6 - (2/6)^2) / 6) = sqrt(0.555556 / 6) = 0.304
     assert "- Tactile + vision against Data collection: 2 / 3 / 1 / 0; +33 +- 30 points; p = 0.625" in text
+
+
+# --- the object bootstrap and the paired rule (issue 28) ---------------------------------------
+
+def test_bootstrap_accuracy_of_identical_objects_has_no_spread():
+    """Every object scores 3 of 4: every resample of whole objects scores 75%, so the interval is a point."""
+    correct = [1, 1, 1, 0] * 5
+    groups = np.repeat(np.arange(5), 4)
+    result = bootstrap_accuracy(correct, groups, seed=3)
+    assert result["accuracy"] == 0.75 and result["interval"] == pytest.approx((0.75, 0.75))
+    assert result["objects"] == 5 and result["trials"] == 20
+
+
+def test_bootstrap_accuracy_resamples_objects_not_trials():
+    """Two objects, one all right and one all wrong, 50 trials each. Resampling whole objects draws
+    (both right, mixed, both wrong) with probabilities 1/4, 1/2, 1/4, so the 95% interval spans
+    0 to 1; a bootstrap over the 100 trials as if independent would give about 50 +- 10."""
+    correct = [1] * 50 + [0] * 50
+    groups = [0] * 50 + [1] * 50
+    result = bootstrap_accuracy(correct, groups, resamples=4000, seed=0)
+    assert result["accuracy"] == 0.5 and result["interval"] == pytest.approx((0.0, 1.0))
+
+
+def test_paired_comparison_counts_discordant_trials_by_hand():
+    """A right where B is wrong on 3 trials, B right where A is wrong on 1: A - B = 2 / 8 of the trials."""
+    a = [1, 1, 1, 1, 0, 1, 0, 0]
+    b = [0, 0, 0, 1, 1, 1, 0, 0]
+    result = paired_comparison(a, b, groups=range(8), seed=1)
+    assert result["difference"] == pytest.approx(0.25)
+    assert (result["only_a"], result["only_b"]) == (3, 1)
+    assert result["mcnemar_p"] == pytest.approx(mcnemar_p(3, 1)) == pytest.approx(0.625)
+    assert result["interval"][0] <= 0.25 <= result["interval"][1]
+
+
+def test_pairing_detects_a_difference_the_independent_errors_would_miss():
+    """Rows that agree on every trial but one kind: B is A with 6 of its 60 right answers turned
+    wrong, spread over 6 of the 12 objects. Unpaired, 60% against 50% over 120 trials is a
+    difference of 1.1 combined standard errors; paired, every resample's difference is >= 0 and
+    the interval lies above zero, so the rule says above."""
+    rng = np.random.default_rng(0)
+    groups = np.repeat(np.arange(12), 10)
+    a = (rng.random(120) < 0.55).astype(int)
+    b = a.copy()
+    flipped = [np.flatnonzero((groups == g) & (a == 1))[0] for g in range(0, 12, 2)]
+    b[flipped] = 0
+    result = paired_comparison(a, b, groups, seed=2)
+    assert result["difference"] == pytest.approx(6 / 120)
+    assert (result["only_a"], result["only_b"]) == (6, 0)
+    assert result["interval"][0] > 0 and result["verdict"] == ABOVE
+    assert paired_comparison(b, a, groups, seed=2)["verdict"] == BELOW
+
+
+def test_identical_rows_cannot_be_told_apart():
+    correct = [1, 0, 1, 1, 0, 1]
+    result = paired_comparison(correct, correct, groups=[0, 0, 1, 1, 2, 2])
+    assert result["difference"] == 0 and result["interval"] == (0.0, 0.0) and result["verdict"] == UNDECIDED
+    assert result["mcnemar_p"] == 1.0
+
+
+def test_paired_comparison_is_deterministic_for_a_seed():
+    rng = np.random.default_rng(5)
+    a, b = rng.integers(0, 2, 60), rng.integers(0, 2, 60)
+    groups = np.repeat(np.arange(15), 4)
+    assert paired_comparison(a, b, groups, seed=7) == paired_comparison(a, b, groups, seed=7)
+
+
+@pytest.mark.parametrize("a, b, groups", [([1, 0], [1], [0, 1]), ([], [], []), ([1, 0], [0, 1], [0])])
+def test_paired_comparison_refuses_mismatched_trials(a, b, groups):
+    with pytest.raises(ValueError, match="same, non-zero number of trials"):
+        paired_comparison(a, b, groups)
+
+
+def test_trials_needed_by_hand():
+    """A margin of 5 points measured with a standard error of 5 points over 100 trials: at 80% power
+    and 5% two-sided, (1.960 + 0.842)^2 = 7.849 times the trials: 785."""
+    assert trials_needed(0.05, 0.05, 100) == 785
+    # Half the standard error needs a quarter of the trials; a margin twice as large, the same.
+    assert trials_needed(0.05, 0.025, 100) == trials_needed(0.10, 0.05, 100) == 197
+    assert trials_needed(0.0, 0.05, 100) is None and trials_needed(-0.02, 0.05, 100) is None
+    with pytest.raises(ValueError):
+        trials_needed(0.05, 0.05, 0)
