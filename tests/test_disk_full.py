@@ -97,7 +97,7 @@ def data_dir(tmp_path_factory):
 
 
 def test_training_on_a_full_disk_leaves_no_finished_looking_run(data_dir, tmp_path, monkeypatch):
-    config = load_config("tiny", ["train.epochs=1", "data.resize_cache=false"])
+    config = load_config("tiny-trained", ["train.epochs=1", "data.resize_cache=false"])
     run = dict(data_dir=data_dir, variant="tactile", out_dir=tmp_path, config=config, train_trials=np.arange(10),
                test_trials=np.arange(10, 16), progress=False)
     fail_fsync_of(monkeypatch, CHECKPOINT)

@@ -69,10 +69,12 @@ def test_a_wrist_camera_from_the_scenario_is_collected_and_learned(wrist_rig, tm
     assert np.abs(frames["wrist_rgb/tb"].astype(int) - frames["wrist_rgb/ta"].astype(int)).mean() > 1.0
 
     # One object: none can be held out for a calibration temperature.
-    config = load_config("tiny", ["train.epochs=1", "train.batch_size=2", "data.num_workers=0",
-                                  "data.resize_cache=false", "train.calibration=none"])
+    config = load_config("tiny", ["train.steps=4", "train.select_every=2", "train.batch_size=2",
+                                  "data.num_workers=0", "data.resize_cache=false", "train.calibration=none"])
     metrics = train(data_dir=tmp_path / "data", variant="wrist_vision", out_dir=tmp_path / "run", config=config,
                     progress=False)
-    assert len(metrics["epochs"]) == 1
+    # The new camera's frozen ImageNet trunk was cached and its head trained for the step budget;
+    # with nothing held out there is no model selection: the last step's weights are kept.
+    assert metrics["steps"] == 4 and metrics["kept_step"] == 4
     model, _, checkpoint = load_checkpoint(tmp_path / "run" / CHECKPOINT, "cpu")
     assert checkpoint["variant"] == "wrist_vision" and list(model.trunks) == ["wrist_rgb"]

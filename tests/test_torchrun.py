@@ -36,7 +36,7 @@ def data_dir(tmp_path_factory):
 
 def _train_command(data_dir, out):
     return ["-m", "drake_grasp.cli", "train", "--data", str(data_dir), "--model", "tactile_vision", "--out", str(out),
-            "--config", "tiny", "--quiet", "--set", "train.seed=0"]
+            "--config", "tiny-trained", "--quiet", "--set", "train.seed=0"]
 
 
 def test_train_in_two_gloo_processes_through_torchrun_scores_as_one_process(data_dir, tmp_path):
@@ -58,7 +58,7 @@ def test_train_in_two_gloo_processes_through_torchrun_scores_as_one_process(data
 def test_the_launcher_trains_a_job_in_n_processes_from_a_job_file_of_data(data_dir, tmp_path):
     store = Dataset(data_dir)
     trials = valid_trials(store)
-    config = load_config("tiny", ["train.epochs=1", "data.resize_cache=false"])
+    config = load_config("tiny-trained", ["train.epochs=1", "data.resize_cache=false"])
     job = dict(data_dir=str(data_dir), variant="tactile_left", out_dir=str(tmp_path / "run"), config=config,
                train_trials=trials[:60], test_trials=trials[60:], seed=3, cache=None,
                extra={"split": {"split": 0}, "config_dict": config.to_dict()})

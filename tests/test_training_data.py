@@ -9,7 +9,7 @@ from training import config as cfg
 from training import transforms
 from training.dataset import GraspDataset, make_loader, valid_trials
 from training.models import VARIANTS
-from training.splits import object_splits
+from training.splits import object_folds, object_splits
 from training.synthetic import write_synthetic_dataset
 
 TINY = "tiny"  # training/configs/tiny.yaml
@@ -126,13 +126,51 @@ def test_splits_never_share_an_object(data_dir):
     assert [s.test_objects for s in again] == [s.test_objects for s in splits]
 
 
+@pytest.mark.parametrize("objects_count, folds", [(6, 5), (11, 5), (6, 6), (7, 2)])
+def test_object_folds_test_every_object_once_and_never_on_both_sides(objects_count, folds):
+    """Object-wise k-fold (issue 28): the folds' test objects partition the objects, fold sizes
+    differ by at most one object, and no fold trains on an object it tests."""
+    rng = np.random.default_rng(objects_count)
+    objects = rng.integers(0, objects_count, 90)
+    objects[:objects_count] = np.arange(objects_count)  # every object has trials
+    trials = np.flatnonzero(rng.random(90) < 0.9)
+    trials = np.union1d(trials, np.arange(objects_count))
+    splits = object_folds(trials, objects, folds=folds, seed=4)
+    assert len(splits) == folds
+    tested = [o for split in splits for o in split.test_objects]
+    assert sorted(tested) == sorted(set(objects[trials].tolist()))  # each object tested exactly once
+    assert max(map(len, (s.test_objects for s in splits))) - min(map(len, (s.test_objects for s in splits))) <= 1
+    assert sorted(np.concatenate([s.test_trials for s in splits]).tolist()) == trials.tolist()  # each trial once
+    for split in splits:
+        assert not set(objects[split.train_trials]) & set(objects[split.test_trials])
+        assert sorted(np.concatenate([split.train_trials, split.test_trials]).tolist()) == trials.tolist()
+    again = object_folds(trials, objects, folds=folds, seed=4)
+    assert [s.test_objects for s in again] == [s.test_objects for s in splits]
+
+
+@pytest.mark.parametrize("folds", [1, 7])
+def test_object_folds_refuse_a_fold_count_the_objects_cannot_fill(folds):
+    with pytest.raises(ValueError, match="needs 2 <= folds <= objects; the data has 6 objects"):
+        object_folds(np.arange(12), np.arange(12) % 6, folds=folds, seed=0)
+
+
 def test_config_presets_files_and_overrides(tmp_path):
     cpu = cfg.load_config("cpu")
-    assert cpu.model.backbone == "resnet18" and cpu.data.rgb.crop == cfg.FRONT_CROP_CPU and cpu.data.gelsight.crop == 48
+    assert (cpu.model.backbone, cpu.model.weights, cpu.model.freeze_trunk) == ("efficientnet_lite0", "imagenet", True)
+    assert cpu.data.rgb.crop == cfg.FRONT_CROP_CPU and cpu.data.gelsight.crop == 48 and cpu.train.steps > 0
     assert cpu.data.crop_about == "grasp" and cpu.data.depth == cpu.data.rgb
-    gpu = cfg.load_config("gpu")
-    assert (gpu.model.backbone, gpu.data.rgb.resize, gpu.data.rgb.crop, gpu.train.epochs) == ("resnet50", 256, 224, 20)
+    gpu = cfg.load_config("gpu")  # the paper's procedure from the packaged ImageNet trunk, fine-tuned
+    assert (gpu.model.backbone, gpu.model.weights, gpu.model.freeze_trunk) == ("efficientnet_lite0", "imagenet", False)
+    assert (gpu.data.rgb.resize, gpu.data.rgb.crop, gpu.train.epochs) == (256, 224, 20)
     assert gpu.train.lr == 1e-4 and gpu.train.lr_decay_at == 0.5 and gpu.train.lr_decay_factor == 0.1
+    assert cfg.load_config("paper").model.backbone == "resnet50"  # the paper's own, from torchvision's cache
+    assert (cfg.load_config("scratch").model.backbone, cfg.load_config("scratch").model.weights) == ("resnet18", "none")
+    with pytest.raises(ValueError, match="frozen random trunk"):
+        cfg.load_config("cpu", ["model.weights=none"])
+    with pytest.raises(ValueError, match="frozen trunks"):
+        cfg.load_config("gpu", ["train.steps=100"])
+    with pytest.raises(ValueError, match="cross_validation"):
+        cfg.load_config("cpu", ["evaluate.cross_validation=loo"])
     tiny = cfg.load_config(TINY, ["train.epochs=5", "model.weights=/x.pth"])
     assert (tiny.name, tiny.data.gelsight.crop, tiny.train.epochs, tiny.model.weights) == ("tiny", 32, 5, "/x.pth")
     assert cfg.Config.from_dict(tiny.to_dict()) == tiny

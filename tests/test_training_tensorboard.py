@@ -23,7 +23,7 @@ def data_dir(tmp_path_factory):
 
 def _train(data_dir, out_dir, epochs=3):
     trials = valid_trials(Dataset(data_dir))
-    config = load_config("tiny", [f"train.epochs={epochs}", "train.eval_every_epoch=true"])
+    config = load_config("tiny-trained", [f"train.epochs={epochs}", "train.eval_every_epoch=true"])
     return train(data_dir=data_dir, variant="tactile_left", out_dir=out_dir, config=config,
                  train_trials=trials[:16], test_trials=trials[16:], progress=False)
 

@@ -44,7 +44,8 @@ def _cli(argv):
 def test_the_fusion_model_overfits_a_handful_of_trials(data_dir, tmp_path):
     trials = valid_trials(Dataset(data_dir))[:8]
     # Every trial in the fit (no objects held out for the calibration temperature).
-    config = load_config("tiny", ["train.epochs=40", "train.lr=3e-4", "train.batch_size=8", "train.calibration=none"])
+    config = load_config("tiny-trained", ["train.epochs=40", "train.lr=3e-4", "train.batch_size=8",
+                                          "train.calibration=none"])
     metrics = train(data_dir=data_dir, variant="tactile_vision", out_dir=tmp_path, config=config,
                     train_trials=trials, progress=False)
     last = metrics["epochs"][-5:]
@@ -79,7 +80,7 @@ def test_batchnorm_recalibration_gives_the_training_data_statistics():
 
 def test_a_checkpoint_reloads_with_its_config_and_predictions(data_dir, tmp_path):
     trials = valid_trials(Dataset(data_dir))
-    config = load_config("tiny", ["train.epochs=1", "model.pose_hidden=8"])
+    config = load_config("tiny-trained", ["train.epochs=1", "model.pose_hidden=8"])
     metrics = train(data_dir=data_dir, variant="vision_pose", out_dir=tmp_path, config=config,
                     train_trials=trials[:16], test_trials=trials[16:], seed=5, progress=False)
     written = json.loads((tmp_path / METRICS).read_text())
@@ -111,13 +112,13 @@ def test_training_is_bit_reproducible_from_its_seed_whatever_the_workers(data_di
     """One config and seed on one machine: identical weights and metrics, with 0 or 2 loader
     workers, whatever torch's global generator holds, which training leaves untouched."""
     trials = valid_trials(Dataset(data_dir))
-    config = load_config("tiny", ["train.epochs=1"])
+    config = load_config("tiny-trained", ["train.epochs=1"])
     runs = {}
     for name, workers, global_seed in (("a", 0, 1), ("b", 0, 2), ("workers", 2, 3)):
         torch.manual_seed(global_seed)
         before = torch.get_rng_state()
         runs[name] = train(data_dir=data_dir, variant="tactile_left", out_dir=tmp_path / name,
-                           config=load_config("tiny", ["train.epochs=1", f"data.num_workers={workers}"]),
+                           config=load_config("tiny-trained", ["train.epochs=1", f"data.num_workers={workers}"]),
                            train_trials=trials[:12], test_trials=trials[12:18], progress=False)
         assert torch.equal(torch.get_rng_state(), before)
     reference = _weights(tmp_path / "a")
@@ -139,7 +140,7 @@ def test_the_thread_count_comes_from_the_config_not_the_machine(data_dir, tmp_pa
     docs/decisions.md "Reproducible training (issue 15)"): the config fixes it, the run records it."""
     process_threads = torch.get_num_threads()
     metrics = train(data_dir=data_dir, variant="tactile_left", out_dir=tmp_path,
-                    config=load_config("tiny", ["train.epochs=1", "train.threads=2"]),
+                    config=load_config("tiny-trained", ["train.epochs=1", "train.threads=2"]),
                     train_trials=valid_trials(Dataset(data_dir))[:8], progress=False)
     assert metrics["machine"]["threads"] == 2 and torch.get_num_threads() == process_threads
     assert load_config("cpu").train.threads == 1
@@ -157,7 +158,7 @@ def test_runs_side_by_side_train_the_weights_of_runs_one_after_another(data_dir,
     trials = valid_trials(Dataset(data_dir))
     weights = {}
     for jobs_at_once in (1, 2):
-        config = load_config("tiny", ["train.epochs=1", "train.threads=1", f"evaluate.jobs={jobs_at_once}"])
+        config = load_config("tiny-trained", ["train.epochs=1", "train.threads=1", f"evaluate.jobs={jobs_at_once}"])
         jobs = [dict(data_dir=str(data_dir), variant=variant, out_dir=str(tmp_path / f"{jobs_at_once}" / variant),
                      config=config, train_trials=trials, test_trials=None, extra={"split": "all-objects"})
                 for variant in ("tactile_left", "vision")]
@@ -172,11 +173,11 @@ def test_runs_side_by_side_train_the_weights_of_runs_one_after_another(data_dir,
 def test_train_command(data_dir, tmp_path):
     out = tmp_path / "run"
     assert _cli(["train", "--data", str(data_dir), "--model", "tactile_right", "--out", str(out),
-                 "--config", "tiny", "--set", "train.epochs=1", "--quiet"]) == 0
+                 "--config", "tiny-trained", "--set", "train.epochs=1", "--quiet"]) == 0
     metrics = json.loads((out / METRICS).read_text())
     assert metrics["test_accuracy"] is not None and metrics["split"]["split"] == 0
     assert _cli(["train", "--data", str(data_dir), "--model", "depth", "--out", str(tmp_path / "all"),
-                 "--config", "tiny", "--set", "train.epochs=1", "--all-objects", "--quiet"]) == 0
+                 "--config", "tiny-trained", "--set", "train.epochs=1", "--all-objects", "--quiet"]) == 0
     every = json.loads((tmp_path / "all" / METRICS).read_text())
     assert every["train_trials"] + every["calibration"]["trials"] == 36 and every["calibration"]["trials"] == 6
     with pytest.raises(FileNotFoundError):
@@ -188,8 +189,14 @@ def test_table1_command_writes_every_row_and_resumes(data_dir, tmp_path):
             "--models", "tactile_left", "--set", "train.epochs=1", "--set", "evaluate.splits=2"]
     assert _cli(argv) == 0
     table = json.loads((tmp_path / "table1.json").read_text())
-    assert [row["key"] for row in table["rows"]] == ["tactile_left", "indentation_svm", "chance"]
+    assert [row["key"] for row in table["rows"]] == ["tactile_left", "indentation_svm", "depth_geometry", "chance"]
     assert all(len(row["accuracy_per_split"]) == 2 for row in table["rows"])
+    # Every object of the collection is tested exactly once over the k folds (issue 28).
+    pooled = table["predictions"]["trials"]
+    assert len(pooled) == len(set(pooled)) == 36
+    assert all(len(p) == 36 for p in table["predictions"]["predicted"].values())
+    assert {(pair["a"], pair["b"]) for pair in table["comparisons"]} >= {("tactile_left", "chance"),
+                                                                         ("camera_truth", "chance")}
     # Vision's ceiling stands apart from the rows, flagged as a reference (training/ceiling.py).
     assert [row["key"] for row in table["reference_rows"]] == ["camera_truth", "camera_truth_force"]
     assert all(row["reference"] and len(row["accuracy_per_split"]) == 2 for row in table["reference_rows"])
@@ -219,7 +226,7 @@ def test_distributed_data_parallel_on_two_cpu_processes(data_dir, tmp_path):
         "import sys\n"
         "from training.config import load_config\n"
         "from training.train import train\n"
-        "config = load_config('tiny', ['train.epochs=1', 'train.batch_size=4', 'data.resize_cache=false'])\n"
+        "config = load_config('tiny-trained', ['train.epochs=1', 'train.batch_size=4', 'data.resize_cache=false'])\n"
         "train(data_dir=sys.argv[1], variant='tactile_left', out_dir=sys.argv[2], config=config, progress=False)\n")
     out = tmp_path / "run"
     done = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2",

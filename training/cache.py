@@ -86,7 +86,7 @@ def build_cache(directory, trials, data_config, folder, *, num_workers: int = 0,
     folder = Path(folder)
     key = _key(directory, trials, data_config)
     meta_path = folder / META
-    if _built_key(meta_path) == key:
+    if built_key(meta_path) == key:
         return ResizedCache(folder)
     folder.mkdir(parents=True, exist_ok=True)
     meta_path.unlink(missing_ok=True)  # a half-written cache must never look finished
@@ -111,7 +111,7 @@ def build_cache(directory, trials, data_config, folder, *, num_workers: int = 0,
     return ResizedCache(folder)
 
 
-def _built_key(meta_path: Path):
+def built_key(meta_path: Path):
     """The key of a finished cache (None: none, or an unreadable cache.json, rebuilt)."""
     try:
         return json.loads(meta_path.read_text()).get("key")

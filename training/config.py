@@ -5,24 +5,36 @@ A YAML file may name the preset it starts from (`preset: cpu`, default `gpu`) an
 subset of the fields below, nested as in `Config.to_dict()`; unknown keys are rejected, naming
 the key.
 
-Presets and their deviations from the paper (Calandra et al. 2017, section 3):
+Presets and their deviations from the paper (Calandra et al. 2017, section 3), which fine-tunes
+ImageNet-initialised ResNet-50s at 256 / 224 px for 20 epochs with Adam at 1e-4 decayed tenfold
+halfway. No ResNet-50 ImageNet file can be had here (nothing is downloaded; docs/decisions.md,
+"ImageNet-initialised trunks (issue 28)"), so every image branch of both presets starts instead
+from the one ImageNet-trained backbone a registry package ships, EfficientNet-Lite0
+(training/pretrained.py, its SHA-256 pinned):
 
-- `gpu` is the paper's recipe: ResNet-50, RGB and GelSight resized to 256 x 256 with random
-  224 x 224 crops, 20 epochs, Adam 1e-4 decayed tenfold halfway. Its one deviation is the
-  default initialisation: from scratch (`weights: none`), because this project cannot download
-  ImageNet weights; set `model.weights: imagenet` (torchvision's cache) or a .pth path to follow
-  the paper.
-- `cpu` keeps the architecture, optimiser and schedule but is sized for a 2-core CPU: ResNet-18,
-  10 epochs, batch 32, and Table 1 runs two one-thread trainings at once from a resize cache.
+- `gpu` is the paper's procedure with that trunk: EfficientNet-Lite0 from ImageNet, fine-tuned,
+  RGB and GelSight resized to 256 x 256 with random 224 x 224 crops, 20 epochs, Adam 1e-4
+  decayed tenfold halfway. training/configs/paper.yaml is the paper's ResNet-50, for a machine
+  that has torchvision's ImageNet file in its cache.
+- `cpu` is sized for a 2-core CPU, where fine-tuning a trunk for thousands of steps does not
+  fit: the ImageNet trunks are frozen (their outputs computed once per trial,
+  training/trunk_cache.py) and what trains is the rest, a 1x1 convolution of each trunk's
+  stride-16 feature map (5 x 5 at 84 px) kept on its 5 x 5 grid (so positions survive) and the
+  fusion head, for 600 optimiser steps with model selection every 10 on held-out training
+  objects (training/frozen.py; the budget, the readers and the augmentation measured in
+  docs/decisions.md, "Training that converges (issue 28)").
   GelSight images are resized to 56 and cropped to 48 (the paper's 256/224 ratio); the front
   RGB and depth images are cropped to a 0.25 m window about the grasp (`data.crop_about: grasp`)
   and resized to 96 / 84, the smallest size at which a 7 cm object spans 20 px and a 1 cm gripper
   offset 2 px (issue 14; studies/input_size_sweep.py and docs/decisions.md, "Front cameras that
-  see the grasp, and their input size (issue 14)", measure accuracy and time per size).
-  The measurements behind the other numbers are in benchmarks/bench_training.py and
-  docs/decisions.md, "Grasp-outcome models and Table 1".
-- Both presets re-estimate BatchNorm statistics after training (train.bn_recalibration_batches,
-  train.py says why); set it to 0 for the paper's plain procedure.
+  see the grasp, and their input size (issue 14)", measure accuracy and time per size). The
+  heads train on the centre window, as evaluation sees it (train.views 1; shifts and flips
+  measured there changed no camera row detectably but depth's, one way).
+  The earlier cpu recipe, ResNet-18 from scratch for 10 epochs (about 60 steps per run), is
+  kept as training/configs/scratch.yaml for comparison.
+- A trained trunk's BatchNorm statistics are re-estimated after training
+  (train.bn_recalibration_batches, train.py says why); set it to 0 for the paper's plain
+  procedure. A frozen trunk keeps ImageNet's.
 - Both presets calibrate the success probability by temperature scaling (a deviation: the paper
   thresholds the raw sigmoid): a fifth of the training objects is held out of the fit to fit the
   temperature on (train.calibration, train.calibration_fraction; training/calibration.py). Set
@@ -40,6 +52,8 @@ from drake_grasp import camera_view, rig
 from training.calibration import METHODS as CALIBRATION_METHODS
 
 CONFIG_DIR = Path(__file__).parent / "configs"  # named files: `tiny` (tests), `paper` (ImageNet start)
+CROSS_VALIDATION = ("kfold", "random")  # evaluate.cross_validation
+BACKBONES = ("resnet18", "resnet34", "resnet50", "efficientnet_lite0")  # model.backbone
 MAX_IMAGE_PX = 4096  # the largest resize: a typo beyond it would ask for gigabytes per batch
 
 
@@ -57,6 +71,10 @@ class CameraGeometry:
 class ImageSize:
     resize: int = 256  # pixels: the (cropped) image is resized to resize x resize ...
     crop: int = 224  # ... then a crop x crop window is taken (random in training, centred in eval)
+    # Training's random window moves at most this many pixels from the centre each way (-1: over
+    # the whole resize - crop margin, the paper's random crop); 0 keeps the centre window.
+    max_shift: int = -1
+    flip: bool = True  # training mirrors the window left-right half the time
 
 
 @dc.dataclass
@@ -92,8 +110,21 @@ class DataConfig:
 
 @dc.dataclass
 class ModelConfig:
-    backbone: str = "resnet50"  # resnet18 | resnet34 | resnet50 (torchvision)
-    weights: str = "none"  # none (from scratch) | imagenet (torchvision's cache) | path to a .pth
+    backbone: str = "resnet50"  # one of BACKBONES: resnet18 | resnet34 | resnet50 (torchvision) | efficientnet_lite0
+    # none (from scratch) | imagenet (efficientnet_lite0: the packaged, SHA-256-pinned file,
+    # training/pretrained.py; a ResNet: torchvision's cache) | path to a .pth
+    weights: str = "none"
+    # Keep the trunks' weights (and their BatchNorm statistics) and train the rest only: the
+    # trunks' outputs are then computed once per trial and cached (training/trunk_cache.py).
+    freeze_trunk: bool = False
+    # How a trunk's last feature map becomes features: 0, global average pooling (the paper's
+    # ResNet); g > 0, a 1x1 convolution to spatial_channels and a g x g average pool, flattened,
+    # so where things are in the image survives (models.py MapReader; issue 28).
+    spatial_grid: int = 0
+    spatial_channels: int = 32
+    # Where the trunk is read: 32, its last feature map (the paper's ResNet); 16, the map one
+    # stage earlier (twice the resolution, fewer channels; models.py LiteTrunk, backbone).
+    trunk_stride: int = 32
     head_hidden: int = 512  # the two-layer fusion head's hidden width
     pose_hidden: int = 64  # the three-layer gripper-pose network's width
 
@@ -113,6 +144,17 @@ class TrainConfig:
     # recorded in metrics.json (0: torch's default, the machine's core count, which is not).
     threads: int = 0
     eval_every_epoch: bool = False  # test accuracy after every epoch (costs an evaluation each)
+    # A budget in optimiser steps (issue 28; model.freeze_trunk only, training/frozen.py): 0 trains
+    # `epochs` epochs; n > 0 exactly n steps of batch_size trials, the rate decaying at lr_decay_at.
+    steps: int = 0
+    # Every select_every steps the loss and accuracy on the training objects held out for the
+    # temperature are recorded (metrics.json "history", TensorBoard), and the weights with the
+    # lowest held-out loss are the ones kept: model selection on objects the fit never saw. 0, or
+    # train.calibration none (no objects held out): the last weights.
+    select_every: int = 0
+    # Views per trial of a frozen trunk's cache (training/trunk_cache.py): 1, the centre window
+    # only (no augmentation); v > 1 adds v - 1 augmented windows, one drawn per item and step.
+    views: int = 1
     # After training, re-estimate BatchNorm statistics over this many training batches with the
     # final weights (0: off, as the paper); see train.py.
     bn_recalibration_batches: int = 100
@@ -130,8 +172,13 @@ class TrainConfig:
 
 @dc.dataclass
 class EvalConfig:
-    splits: int = 3  # random object-wise train/test splits (the paper: three)
-    test_fraction: float = 0.2  # fraction of the objects held out for testing
+    # How Table 1 tests (issue 28): "kfold", object-wise k-fold cross-validation with k = splits,
+    # every training object tested exactly once, so every row predicts the same test trials and
+    # rows compare trial by trial (drake_grasp/stats.py); or "random", the paper's `splits`
+    # random object-wise splits each holding out test_fraction of the objects (the paper: three).
+    cross_validation: str = "kfold"
+    splits: int = 5
+    test_fraction: float = 0.2  # fraction of the objects held out for testing (random splits only)
     seed: int = 0  # the splits' seed
     svm_c: float = 1.0  # the indentation baseline's linear-SVM regularisation
     # Table 1 training runs at a time, in separate processes sharing the cores. On 2 CPU cores two
@@ -161,10 +208,13 @@ class Config:
 
 def gpu_preset() -> Config:
     return Config(name="gpu", data=DataConfig(num_workers=8),
-                  model=ModelConfig(backbone="resnet50"), train=TrainConfig(batch_size=32))
+                  model=ModelConfig(backbone="efficientnet_lite0", weights="imagenet"),
+                  train=TrainConfig(batch_size=32))
 
 
 FRONT_RESIZE_CPU, FRONT_CROP_CPU = 96, 84  # the paper's 256 / 224 ratio
+# The cpu preset's heads on frozen trunks: measured, docs/decisions.md "Training that converges (issue 28)".
+CPU_STEPS, CPU_SELECT_EVERY, CPU_HEAD_LR, CPU_SPATIAL_CHANNELS, CPU_SPATIAL_GRID = 600, 10, 1e-3, 32, 5
 
 
 def cpu_preset() -> Config:
@@ -175,10 +225,13 @@ def cpu_preset() -> Config:
         name="cpu",
         data=DataConfig(rgb=front, gelsight=ImageSize(resize=56, crop=48), depth=dc.replace(front), num_workers=1,
                         resize_cache=True),
-        model=ModelConfig(backbone="resnet18", head_hidden=256),
+        # The trunk read at stride 16 (a 5 x 5 map at 84 px, its whole grid kept): where the object
+        # sits in the grasp window reaches the head (docs/decisions.md, "Training that converges").
+        model=ModelConfig(backbone="efficientnet_lite0", weights="imagenet", freeze_trunk=True, trunk_stride=16,
+                          spatial_grid=CPU_SPATIAL_GRID, spatial_channels=CPU_SPATIAL_CHANNELS, head_hidden=256),
         # One thread: what each of Table 1's two runs at once gets on 2 cores, now fixed rather than
         # cores / jobs, so a machine with more cores trains the same sums (issue 15).
-        train=TrainConfig(epochs=10, batch_size=32, threads=1),
+        train=TrainConfig(batch_size=32, threads=1, lr=CPU_HEAD_LR, steps=CPU_STEPS, select_every=CPU_SELECT_EVERY),
         evaluate=EvalConfig(jobs=2),
     )
 
@@ -298,6 +351,9 @@ def _validate_data(data: DataConfig) -> None:
         size = getattr(data, name)
         if not 0 < size.crop <= size.resize <= MAX_IMAGE_PX:
             raise ValueError(f"config data.{name}: need 0 < crop <= resize <= {MAX_IMAGE_PX}, got {size}")
+        if size.max_shift < -1:
+            raise ValueError(f"config data.{name}.max_shift: -1 (the whole margin) or a number of pixels >= 0, "
+                             f"got {size.max_shift}")
     for name in ("rgb_camera", "depth_camera"):
         camera = getattr(data, name)
         if len(camera.position_m) != 3 or len(camera.rpy_deg) != 3 or len(camera.fov_deg) != 2:
@@ -324,8 +380,12 @@ def validate(config: Config) -> None:
     _positive("train.lr_decay_factor", train.lr_decay_factor)
     if not 0 <= train.lr_decay_at <= 1:
         raise ValueError(f"config train.lr_decay_at: a fraction of training in [0, 1], got {train.lr_decay_at}")
-    for name in ("threads", "bn_recalibration_batches", "seed"):
+    for name in ("threads", "bn_recalibration_batches", "seed", "steps", "select_every"):
         _positive(f"train.{name}", getattr(train, name), zero_ok=True)
+    _positive("train.views", train.views)
+    if (train.steps or train.select_every or train.views > 1) and not config.model.freeze_trunk:  # (frozen.py)
+        raise ValueError("config train.steps, train.select_every and train.views train the heads of frozen trunks "
+                         "(model.freeze_trunk: true); a trained trunk counts epochs")
     if train.calibration not in CALIBRATION_METHODS:
         raise ValueError(f"config train.calibration: {' or '.join(CALIBRATION_METHODS)}, got {train.calibration!r}")
     if not 0 < train.calibration_fraction < 1:
@@ -337,14 +397,27 @@ def validate(config: Config) -> None:
     _positive("evaluate.svm_c", config.evaluate.svm_c)
     _positive("evaluate.jobs", config.evaluate.jobs)
     _positive("evaluate.seed", config.evaluate.seed, zero_ok=True)
-    if config.model.backbone not in ("resnet18", "resnet34", "resnet50"):
-        raise ValueError(f"config model.backbone: resnet18, resnet34 or resnet50, got {config.model.backbone!r}")
+    if config.model.backbone not in BACKBONES:
+        raise ValueError(f"config model.backbone: one of {', '.join(BACKBONES)}, got {config.model.backbone!r}")
+    if config.model.freeze_trunk and config.model.weights == "none":
+        raise ValueError("config model.freeze_trunk: a frozen trunk needs trained weights (model.weights imagenet "
+                         "or a file); a frozen random trunk is not a recipe")
+    _positive("model.spatial_grid", config.model.spatial_grid, zero_ok=True)
+    _positive("model.spatial_channels", config.model.spatial_channels)
+    if config.model.trunk_stride not in (16, 32):
+        raise ValueError(f"config model.trunk_stride: 16 or 32, got {config.model.trunk_stride!r}")
     if config.train.epochs < 1 or config.train.batch_size < 1:
         raise ValueError("config train: epochs and batch_size must be at least 1")
     if config.train.device not in ("auto", "cpu", "cuda"):
         raise ValueError(f"config train.device: auto, cpu or cuda, got {config.train.device!r}")
     if not 0 < config.evaluate.test_fraction < 1 or config.evaluate.splits < 1:
         raise ValueError("config evaluate: need 0 < test_fraction < 1 and splits >= 1")
+    if config.evaluate.cross_validation not in CROSS_VALIDATION:
+        raise ValueError(f"config evaluate.cross_validation: {' or '.join(CROSS_VALIDATION)}, "
+                         f"got {config.evaluate.cross_validation!r}")
+    if config.evaluate.cross_validation == "kfold" and config.evaluate.splits < 2:
+        raise ValueError(f"config evaluate.splits: k-fold cross-validation needs at least 2 folds, "
+                         f"got {config.evaluate.splits}")
     for box_name in ("rgb_crop_box", "depth_crop_box"):
         box = getattr(config.data, box_name)
         if box is not None and (len(box) != 4 or box[0] >= box[2] or box[1] >= box[3]):

@@ -122,7 +122,7 @@ class GraspDataset(torch.utils.data.Dataset):
                 out[modality] = np.asarray(resized[modality], np.float32)
                 continue
             size = self.size(modality)
-            window = transforms.plan_window(size.resize, size.crop, rng)
+            window = transforms.plan_window(size.resize, size.crop, rng, max_shift=size.max_shift, flip=size.flip)
             ta, tb = (transforms.take_window(frame, crop=size.crop, window=window) for frame in resized[modality])
             out[modality] = transforms.as_model_input(kind, ta, tb)
         return out

@@ -73,8 +73,13 @@ def evaluate_trials(model, variant: str, data_dir, trials, config, device: torch
     loader = make_loader(dataset, batch_size=max(64, config.train.batch_size), shuffle=False, seed=0,
                          num_workers=config.data.num_workers, pin_memory=device.type == "cuda")
     logits, labels, order = predict(model, loader, device, amp=config.train.amp)
+    return summarise(logits, labels, order, config.evaluate.lift_threshold, temperature=temperature)
+
+
+def summarise(logits, labels, trials, threshold: float, *, temperature: float = 1.0) -> dict:
+    """evaluate_trials's record of predictions `logits` of `trials` with their `labels`."""
+    logits, labels, order = np.asarray(logits, float), np.asarray(labels, float), np.asarray(trials, np.int64)
     probs, raw = probabilities(logits, temperature), probabilities(logits)
-    threshold = config.evaluate.lift_threshold
     return {"accuracy": accuracy(probs, labels), "calibration_error": calibration_error(probs, labels),
             "calibration_error_uncalibrated": calibration_error(raw, labels),
             "confident": confident(probs, labels, threshold),

@@ -9,8 +9,9 @@ and `score(ta, tb, pose)` returns the predicted success probability, sigmoid(log
 checkpoint's calibration temperature T (training/calibration.py; 1 for a checkpoint older than
 calibration), from the raw images the
 station renders at Ta and Tb, prepared exactly as training prepared its evaluation inputs
-(training/dataset.py, `train=False`): front images cropped to the workspace box computed from their
-shape, resized, centre window, no flip; GelSight as the Tb - Ta difference. `model_inputs` is that
+(training/dataset.py, `train=False`): front images cropped about the grasp at Tb (the config's
+data.crop_about, default a grasp_window_m cube centred on `pose`; or the fixed workspace box),
+resized, centre window, no flip; GelSight as the Tb - Ta difference. `model_inputs` is that
 preparation on its own, tested against GraspDataset item by item.
 
 Import this module (it imports torch and torchvision) before the first camera render in a
@@ -84,14 +85,16 @@ class ModelScorer:
 
     @classmethod
     def from_run(cls, run_dir, device: str = "auto", threads: int | None = 1, *,
-                 allow_mixed_sensors: bool = False, simulator_sensors: dict | None = None) -> "ModelScorer":
+                 allow_mixed_sensors: bool = False, simulator_sensors: dict | None = None,
+                 calibrated: bool = True) -> "ModelScorer":
         """The network of a training run folder (or a checkpoint file). `threads`: torch's
         intra-op threads, set for the whole process (None: leave them). One by default: the model
         shares its process with the simulation, and torch's worker threads spinning beside Drake
         made a 3-closure trial take twice as long on 2 cores (25 s against 12.5 s; a call 0.25-2.4 s
         against 35-85 ms). A network trained on data of other sensor models than the simulator's
         that will feed it (`simulator_sensors`, sensor_models.current of its scenario; None: the
-        default scenario's) is refused (SensorModelMismatch) unless `allow_mixed_sensors`."""
+        default scenario's) is refused (SensorModelMismatch) unless `allow_mixed_sensors`.
+        `calibrated` False: the plain sigmoid of the logit (temperature 1), the paper's rule."""
         path = CHECKPOINTS.checkpoint(run_dir)
         require_simulator_sensors(checkpoint_file.read_meta(path), path, allow_mixed=allow_mixed_sensors,
                                   simulator_sensors=simulator_sensors)
@@ -100,7 +103,7 @@ class ModelScorer:
         device = select_device(device)
         model, config, checkpoint = load_checkpoint(path, device)
         return cls(model, config, variant=checkpoint["variant"], device=device, source=str(path),
-                   temperature=checkpoint["temperature"])
+                   temperature=checkpoint["temperature"] if calibrated else 1.0)
 
     def inputs(self, ta: dict, tb: dict, pose=None) -> dict:
         """The batch of one the model reads: torch tensors on the model's device."""
@@ -151,9 +154,10 @@ class CheckpointLoader:
     def variant(self, checkpoint: Path) -> str:
         return checkpoint_file.read_meta(checkpoint)["variant"]
 
-    def load(self, checkpoint: Path, device: str, threads: int | None, sensors: dict | None = None) -> ModelScorer:
+    def load(self, checkpoint: Path, device: str, threads: int | None, sensors: dict | None = None, *,
+             calibrated: bool = True) -> ModelScorer:
         return ModelScorer.from_run(checkpoint, device, threads=threads, allow_mixed_sensors=self.allow_mixed_sensors,
-                                    simulator_sensors=sensors)
+                                    simulator_sensors=sensors, calibrated=calibrated)
 
 
 # Module-level, so a scheme holding it pickles by reference into spawned workers.

@@ -24,6 +24,14 @@ EPOCH_SCALARS = (
     ("accuracy/test", "test_accuracy"),
     ("calibration_error/test", "test_calibration_error"),
 )
+# (tag, key of a metrics.json "history" record): a frozen trunk's head, every train.select_every steps
+HISTORY_SCALARS = (
+    ("loss/train", "loss"),
+    ("accuracy/train_running", "train_accuracy_running"),
+    ("learning_rate", "lr"),
+    ("loss/heldout", "heldout_loss"),
+    ("accuracy/heldout", "heldout_accuracy"),
+)
 # (tag, key of metrics.json): the final model's test figures, at the last epoch's step
 FINAL_SCALARS = (
     ("final/test_accuracy", "test_accuracy"),
@@ -88,6 +96,11 @@ class RunLog:
         if self.active:
             self._scalars(EPOCH_SCALARS, record, record["epoch"])
             self._writer.flush()  # a run being watched shows each epoch as it ends
+
+    def step(self, record: dict) -> None:
+        if self.active:
+            self._scalars(HISTORY_SCALARS, record, record["step"])
+            self._writer.flush()
 
     def final(self, metrics: dict, step: int) -> None:
         if self.active:

@@ -63,9 +63,11 @@ from training.calibration import calibrate, calibration_error, probabilities
 from training.config import Config
 from training.dataset import GraspDataset, make_loader, valid_trials
 from training.evaluate import autocast, evaluate_trials, to_device
+from training.frozen import train_frozen
 from training.models import VARIANTS, GraspNet
 from training.splits import object_splits
 from training.tensorboard_log import RunLog
+from training.trunk_cache import TrunkCache
 
 CHECKPOINT = checkpoint_file.FILE
 METRICS = "metrics.json"
@@ -130,7 +132,7 @@ def load_checkpoint(path, device="cpu") -> tuple:
 
 def train(*, data_dir, variant: str, out_dir, config: Config, train_trials=None, test_trials=None,
           seed=None, progress: bool = True, extra: dict = None, cache=None, test_data_dir=None,
-          allow_mixed_sensors: bool = False) -> dict:
+          allow_mixed_sensors: bool = False, trunk_cache=None) -> dict:
     """Trains `variant` on `train_trials` (dataset indices; default every valid trial), tests on
     `test_trials` if given, and returns the metrics it wrote to out_dir/metrics.json. `cache`: a
     ResizedCache holding those trials; built in out_dir/resize_cache when the config asks for
@@ -138,7 +140,9 @@ def train(*, data_dir, variant: str, out_dir, config: Config, train_trials=None,
     trained on simulated grasps tested on real ones, or the reverse); default data_dir.
     Shards and datasets of different sensor models (drake_grasp/sensor_models.py) are refused
     (SensorModelMismatch naming both) unless `allow_mixed_sensors`; the checkpoint records the
-    training data's sensor models, which evaluation compares with the simulator's."""
+    training data's sensor models, which evaluation compares with the simulator's. `trunk_cache`:
+    the folder of a trunk cache (training/trunk_cache.py) holding these trials, for frozen trunks
+    (model.freeze_trunk: training/frozen.py trains the heads); built in out_dir when none is given."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown model {variant!r} (known: {', '.join(VARIANTS)})")
     for directory in {data_dir, test_data_dir or data_dir}:
@@ -151,18 +155,19 @@ def train(*, data_dir, variant: str, out_dir, config: Config, train_trials=None,
     with output_lock(out_dir, "train") if writer else contextlib.nullcontext():
         return _train_with_threads(data_dir=data_dir, variant=variant, out_dir=out_dir, config=config,
                                    train_trials=train_trials, test_trials=test_trials, seed=seed,
-                                   progress=progress, extra=extra, cache=cache, test_data_dir=test_data_dir)
+                                   progress=progress, extra=extra, cache=cache, test_data_dir=test_data_dir,
+                                   trunk_cache=trunk_cache)
 
 
 def _train_with_threads(*, data_dir, variant, out_dir, config, train_trials, test_trials, seed, progress, extra,
-                        cache, test_data_dir):
+                        cache, test_data_dir, trunk_cache):
     with reproducible_kernels(config.train, select_device(config.train.device)):
         extra = {**extra, "machine": machine_record()}
         try:
             return _train(data_dir=data_dir, variant=variant, out_dir=Path(out_dir), config=config,
                           train_trials=train_trials, test_trials=test_trials,
                           seed=config.train.seed if seed is None else seed, progress=progress, extra=extra,
-                          cache=cache, test_data_dir=test_data_dir)
+                          cache=cache, test_data_dir=test_data_dir, trunk_cache=trunk_cache)
         finally:
             if int(os.environ.get("WORLD_SIZE", "1")) > 1 and torch.distributed.is_initialized():
                 torch.distributed.destroy_process_group()
@@ -223,7 +228,18 @@ def require_inputs(store: Dataset, variant: str) -> None:
 
 
 def _train(*, data_dir, variant, out_dir, config, train_trials, test_trials, seed, progress, extra, cache,
-           test_data_dir):
+           test_data_dir, trunk_cache=None):
+    if config.model.freeze_trunk:  # the heads of frozen trunks, on their cached outputs (in one process)
+        if int(os.environ.get("RANK", "0")) != 0:
+            return {}  # a torchrun launch: rank 0 trains the heads alone (training/frozen.py)
+        if train_trials is None:
+            train_trials = valid_trials(Dataset(data_dir))
+        if len(train_trials) == 0:
+            raise ValueError(f"{data_dir}: no valid trials to train on")
+        return train_frozen(data_dir=data_dir, variant=variant, out_dir=out_dir, config=config,
+                            train_trials=np.asarray(train_trials, np.int64), test_trials=test_trials, seed=seed,
+                            progress=progress, extra=extra, test_data_dir=test_data_dir,
+                            trunk_cache=None if trunk_cache is None else TrunkCache(trunk_cache))
     device = select_device(config.train.device)
     rank, world = _distributed(device)
     if train_trials is None:
@@ -305,11 +321,7 @@ def _train(*, data_dir, variant, out_dir, config, train_trials, test_trials, see
             eval_start = time.perf_counter()
             result = evaluate_trials(_bare(model), variant, test_dir, test_trials, config, device, test_cache,
                                      temperature=temperature)
-            metrics["test_accuracy"] = result["accuracy"]
-            for key in ("calibration_error", "calibration_error_uncalibrated", "confident", "confident_uncalibrated"):
-                metrics[f"test_{key}"] = result[key]
-            metrics["test_seconds"] = time.perf_counter() - eval_start
-            metrics["test_predictions"] = {k: result[k] for k in ("trial_indices", "logits", "probabilities", "labels")}
+            record_test(metrics, result, time.perf_counter() - eval_start)
         save_checkpoint(out_dir / CHECKPOINT, model, variant=variant, config=config, seed=seed,
                         train_trials=train_trials, temperature=temperature,
                         extra={"epochs_done": config.train.epochs, "calibration_trials": calibration["trial_indices"],
@@ -318,6 +330,18 @@ def _train(*, data_dir, variant, out_dir, config, train_trials, test_trials, see
         board.final(metrics, config.train.epochs)
     board.close()
     return metrics
+
+
+TEST_FIGURES = ("calibration_error", "calibration_error_uncalibrated", "confident", "confident_uncalibrated")
+
+
+def record_test(metrics: dict, result: dict, seconds: float) -> None:
+    """A run's test figures (evaluate.summarise's `result`) into its metrics, as metrics.json holds them."""
+    metrics["test_accuracy"] = result["accuracy"]
+    for key in TEST_FIGURES:
+        metrics[f"test_{key}"] = result[key]
+    metrics["test_seconds"] = seconds
+    metrics["test_predictions"] = {k: result[k] for k in ("trial_indices", "logits", "probabilities", "labels")}
 
 
 def calibration_split(store: Dataset, trials: np.ndarray, train_config, seed: int) -> tuple:

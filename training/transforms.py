@@ -29,13 +29,19 @@ class Window:
     flip: bool
 
 
-def plan_window(resize: int, crop: int, rng=None) -> Window:
-    """Random window and flip when `rng` is given (training); the centre, unflipped, when None."""
+def plan_window(resize: int, crop: int, rng=None, *, max_shift: int = -1, flip: bool = True) -> Window:
+    """Random window and flip when `rng` is given (training); the centre, unflipped, when None.
+    The random window stays within max_shift pixels of the centre each way (-1: anywhere in the
+    resize - crop margin, the paper's random crop), uniformly; `flip` False never mirrors. The
+    generator makes the same three draws whatever the bounds."""
+    offset = (resize - crop) // 2
     if rng is None:
-        offset = (resize - crop) // 2
         return Window(offset, offset, False)
-    top, left = rng.integers(0, resize - crop + 1, size=2)
-    return Window(int(top), int(left), bool(rng.random() < 0.5))
+    low, high = (0, resize - crop) if max_shift < 0 else (max(0, offset - max_shift),
+                                                          min(resize - crop, offset + max_shift))
+    top, left = rng.integers(low, high + 1, size=2)
+    mirrored = bool(rng.random() < 0.5)
+    return Window(int(top), int(left), mirrored and flip)
 
 
 def resize_image(image: np.ndarray, *, box, size: int) -> np.ndarray:

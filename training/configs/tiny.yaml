@@ -9,7 +9,9 @@ data:
 model:
   head_hidden: 64
   pose_hidden: 16
+  spatial_grid: 1  # a 32 px image leaves EfficientNet-Lite0 a 1 x 1 map
 train:
-  epochs: 2
+  steps: 30
+  select_every: 10
   threads: 1  # robust on a shared 2-core machine (two OpenMP threads stall when a core is busy)
   batch_size: 8
