@@ -58,10 +58,11 @@ def whole_frame_config(config, shapes: dict):
 def _condition_jobs(name, data, variants, config, splits, trials, out: Path) -> list:
     run_config = runs.job_config(config, cached=config.data.resize_cache)
     cache = runs.cache_for(data, trials, run_config, out / name / "resize_cache") if variants else None
+    trunks = runs.trunk_cache_for(data, trials, run_config, variants, out / name / "trunk_cache", cache)
     return [runs.run_spec(data=data, variant=variant, config=run_config, train_trials=split.train_trials,
                           test_trials=split.test_trials, seed=config.train.seed + split.index,
                           out_dir=out / name / f"split-{split.index}" / variant, cache=cache,
-                          meta={"condition": name, "split": split.index})
+                          meta={"condition": name, "split": split.index}, trunk_cache=trunks)
             for split in splits for variant in variants]
 
 
@@ -105,7 +106,7 @@ def markdown(result: dict) -> str:
     n = len(result["splits"])
     front = result["config"]["data"]["rgb"]
     lines = [f"Test accuracy (%, mean +- standard error over {n} object-wise split{'s' if n > 1 else ''}), data "
-             f"`{result['data']}`, config `{result['config']['name']}`.", "",
+             f"`{Path(result['data']).name}`, config `{result['config']['name']}`.", "",
              f"Camera input: the config's ({result['config']['data']['crop_about']} crop, resize {front['resize']} / "
              f"crop {front['crop']}) against the old whole frame at resize {OLD_FRONT.resize} / crop {OLD_FRONT.crop}.",
              "", "| network | config's input | whole frame, 48 px |", "|---|---|---|"]
@@ -119,7 +120,7 @@ def markdown(result: dict) -> str:
         lines += ["", "Coupled: not run (no `--coupled-data`; studies/ablations.py's docstring says how to "
                   "collect it)."]
     else:
-        lines += [f"| network | independent | coupled (`{result['coupled_data']}`) |", "|---|---|---|"]
+        lines += [f"| network | independent | coupled (`{Path(result['coupled_data']).name}`) |", "|---|---|---|"]
         lines += [f"| {v} | {runs.cell(row['independent'])} | {runs.cell(row['coupled'])} |"
                   for v, row in result["tactile_rows"].items()]
     return "\n".join(lines) + "\n"

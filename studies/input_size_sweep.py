@@ -36,7 +36,7 @@ from training import transforms
 from training.cache import ResizedCache, build_cache
 from training.config import ImageSize, load_config
 from training.dataset import valid_trials
-from training.splits import object_splits
+from training.splits import evaluation_splits
 from training.train import train
 
 OBJECT_M, OFFSET_M = 0.07, 0.01  # issue 14: a 7 cm object, a 1 cm sideways offset of the gripper
@@ -90,8 +90,7 @@ def _run(job: dict) -> dict:
 def sweep(data, out: Path, sizes, variants, splits: int, base) -> list:
     store = Dataset(data)
     trials = valid_trials(store)
-    chosen = object_splits(trials, store.column("object_id"), splits=base.evaluate.splits,
-                           test_fraction=base.evaluate.test_fraction, seed=base.evaluate.seed)[:splits]
+    chosen = evaluation_splits(trials, store.column("object_id"), base.evaluate)[:splits]
     caches = {}
     for size in sizes:
         caches[size] = out / f"size-{size}" / "resize_cache"

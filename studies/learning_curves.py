@@ -2,7 +2,8 @@
 (issue 15, item 4).
 
     nice -n 10 python studies/learning_curves.py --data <study>/collect --out <study>/learning-curves \\
-        --fractions 0.125,0.25,0.5,1 --variants vision,tactile,tactile_vision,indentation_svm --splits 3
+        --fractions 0.125,0.25,0.5,1 --variants vision,depth,tactile,tactile_vision,indentation_svm,depth_geometry \\
+        --splits 5
 
 For each of the first `--splits` object-wise splits of the config (training/splits.py, drawn as
 Table 1 draws them), the split's training objects are shuffled once with a generator seeded by
@@ -10,7 +11,8 @@ Table 1 draws them), the split's training objects are shuffled once with a gener
 (whole objects: a training object's grasps are all in or all out, as the split keeps them; at
 least 2, which temperature calibration needs to hold one out; 1 with train.calibration=none).
 The sets are therefore nested: a smaller fraction's objects are inside every larger one's. Each
-variant (training/variants.py, and `indentation_svm`, Table 1's indentation-features row) is
+variant (training/variants.py, and the scripted rows `indentation_svm` and `depth_geometry`, as
+Table 1 fits them) is
 trained on the kept trials with the split's seed (train.seed + split, as Table 1) and tested on
 the split's full test set, so the test objects never enter any training set.
 
@@ -30,13 +32,14 @@ import numpy as np
 
 from drake_grasp import storage
 from studies import training_runs as runs
+from training import depth_geometry
 from training.config import load_config
 from training.evaluate import mean_and_stderr
 from training.variants import VARIANTS
 
 RESULT = "learning_curves"
 DEFAULT_FRACTIONS = (0.125, 0.25, 0.5, 1.0)
-DEFAULT_VARIANTS = ("vision", "tactile", "tactile_vision", runs.SVM)
+DEFAULT_VARIANTS = ("vision", "depth", "tactile", "tactile_vision", runs.SVM, depth_geometry.KEY)
 
 
 def parse_fractions(text: str) -> tuple:
@@ -52,9 +55,9 @@ def parse_fractions(text: str) -> tuple:
 
 def parse_variants(text: str) -> tuple:
     variants = tuple(part.strip() for part in text.split(",") if part.strip())
-    unknown = [v for v in variants if v not in VARIANTS and v != runs.SVM]
+    unknown = [v for v in variants if v not in VARIANTS and v not in runs.SCRIPTED]
     if not variants or unknown:
-        raise ValueError(f"--variants: names of {', '.join([*VARIANTS, runs.SVM])}, got {text!r}")
+        raise ValueError(f"--variants: names of {', '.join([*VARIANTS, *runs.SCRIPTED])}, got {text!r}")
     return variants
 
 
@@ -87,11 +90,20 @@ def learning_curves(*, data, out: Path, config, fractions, variants, splits: int
         raise ValueError(f"--splits: 1 to the config's {len(every)} (evaluate.splits), got {splits}")
     chosen = every[:splits]
     object_ids = store.column("object_id")
-    networks = [v for v in variants if v != runs.SVM]
+    networks = [v for v in variants if v not in runs.SCRIPTED]
     run_config = runs.job_config(config, cached=config.data.resize_cache)
     cache = runs.cache_for(data, trials, run_config, out / "resize_cache") if networks else None
-    svm_accuracy = runs.svm_accuracy_of(data, trials, out, config) if runs.SVM in variants else None
-    subsets, jobs, svm_rows = [], [], []
+    trunks = runs.trunk_cache_for(data, trials, run_config, networks, out / "trunk_cache", cache)
+    scripted = {}
+    if runs.SVM in variants:
+        scripted[runs.SVM] = runs.svm_accuracy_of(data, trials, out, config)
+    if depth_geometry.KEY in variants:
+        scripted[depth_geometry.KEY] = runs.depth_geometry_accuracy_of(data, trials, config)
+        if scripted[depth_geometry.KEY] is None:
+            print(f"learning curves: not running {depth_geometry.KEY} (the dataset records no cylinder fit)")
+            variants = tuple(v for v in variants if v != depth_geometry.KEY)
+            del scripted[depth_geometry.KEY]
+    subsets, jobs, scripted_rows = [], [], []
     for split in chosen:
         kept = nested_objects(split.train_objects, fractions, seed=subsample_seed, split=split.index,
                               minimum=min_objects(config))
@@ -100,16 +112,16 @@ def learning_curves(*, data, out: Path, config, fractions, variants, splits: int
             subsets.append({"split": split.index, "fraction": fraction, "objects": list(kept[fraction]),
                             "trials": len(train_trials)})
             meta = {"split": split.index, "fraction": fraction}
-            if svm_accuracy is not None:
-                svm_rows.append({**meta, "variant": runs.SVM, "train_trials": len(train_trials),
+            for key, accuracy in scripted.items():
+                scripted_rows.append({**meta, "variant": key, "train_trials": len(train_trials),
                                  "test_trials": len(split.test_trials),
-                                 "accuracy": svm_accuracy(train_trials, split.test_trials)})
+                                 "accuracy": accuracy(train_trials, split.test_trials)})
             for variant in networks:
                 jobs.append(runs.run_spec(data=data, variant=variant, config=run_config, train_trials=train_trials,
                                           test_trials=split.test_trials, seed=config.train.seed + split.index,
                                           out_dir=out / f"split-{split.index}" / fraction_name(fraction) / variant,
-                                          cache=cache, meta=meta))
-    results = runs.run_all(jobs, config.evaluate.jobs) + svm_rows
+                                          cache=cache, meta=meta, trunk_cache=trunks))
+    results = runs.run_all(jobs, config.evaluate.jobs) + scripted_rows
     rows = []
     for fraction in fractions:
         here = [s for s in subsets if s["fraction"] == fraction]
@@ -134,7 +146,7 @@ def markdown(result: dict) -> str:
     n = len(result["splits"])
     lines = [f"Test accuracy (%, mean +- standard error over {n} object-wise split{'s' if n > 1 else ''}) against "
              f"the share of each split's training objects kept (nested subsets, seed {result['subsample_seed']}); "
-             f"every run tested on its split's full test set. Data `{result['data']}`, config "
+             f"every run tested on its split's full test set. Data `{Path(result['data']).name}`, config "
              f"`{result['config']['name']}`.", "",
              "| fraction | training objects | training trials | " + " | ".join(variants) + " |",
              "|" + "---|" * (3 + len(variants))]

@@ -24,23 +24,25 @@ import numpy as np
 from drake_grasp import storage
 from drake_grasp.dataset import Dataset
 from drake_grasp.pool import run_tasks
-from training import svm
+from training import ceiling, depth_geometry, svm
 from training.cache import ResizedCache, build_cache
 from training.config import threads_per_job
 from training.dataset import valid_trials
 from training.evaluate import mean_and_stderr
-from training.splits import object_splits
+from training.splits import evaluation_splits
 from training.table1 import cached_indentation, untrainable
 from training.train import train
+from training.trunk_cache import build_trunk_cache
+from training.variants import VARIANTS
 
 RESULT = "result.json"
 SVM = "indentation_svm"  # Table 1's key for the indentation-features row
+SCRIPTED = (SVM, depth_geometry.KEY)  # rows fitted here in seconds, not trained networks
 
 
 def preset_splits(store: Dataset, trials, config) -> list:
     """The config's object-wise splits of `trials`, exactly as Table 1 draws them."""
-    return object_splits(trials, store.column("object_id"), splits=config.evaluate.splits,
-                         test_fraction=config.evaluate.test_fraction, seed=config.evaluate.seed)
+    return evaluation_splits(trials, store.column("object_id"), config.evaluate)
 
 
 def job_config(config, cached: bool):
@@ -61,10 +63,22 @@ def cache_for(data, trials, config, folder: Path):
     return str(folder)
 
 
-def run_spec(*, data, variant, config, train_trials, test_trials, seed, out_dir, cache, meta=None) -> dict:
+def trunk_cache_for(data, trials, config, variants, folder: Path, cache=None):
+    """The trunk cache (training/trunk_cache.py) of `trials` for `variants` in `folder`, built once
+    for every run of a study that keeps the trunks frozen (reused when its key matches); None for
+    trained trunks. `cache`: the resize cache's folder."""
+    if not config.model.freeze_trunk or not variants:
+        return None
+    build_trunk_cache(data, trials, config, folder, variants=[VARIANTS[v] for v in variants],
+                      views=config.train.views, resize_cache=ResizedCache(cache) if cache else None, progress=False)
+    return str(folder)
+
+
+def run_spec(*, data, variant, config, train_trials, test_trials, seed, out_dir, cache, meta=None,
+             trunk_cache=None) -> dict:
     return dict(data=str(data), variant=variant, config=config, train=np.asarray(train_trials).tolist(),
                 test=np.asarray(test_trials).tolist(), seed=int(seed), out_dir=str(out_dir), cache=cache,
-                meta=dict(meta or {}))
+                trunk_cache=trunk_cache, meta=dict(meta or {}))
 
 
 def _key(job: dict) -> dict:
@@ -90,7 +104,7 @@ def _run(job: dict) -> dict:
     metrics = train(data_dir=job["data"], variant=job["variant"], out_dir=job["out_dir"], config=job["config"],
                     train_trials=np.asarray(job["train"], np.int64), test_trials=np.asarray(job["test"], np.int64),
                     seed=job["seed"], progress=False,
-                    cache=ResizedCache(job["cache"]) if job["cache"] else None)
+                    cache=ResizedCache(job["cache"]) if job["cache"] else None, trunk_cache=job.get("trunk_cache"))
     result = {**job["meta"], "variant": job["variant"], "train_trials": len(job["train"]),
               "test_trials": len(job["test"]), "accuracy": metrics["test_accuracy"],
               "cpu_s": time.process_time() - cpu, "wall_s": time.perf_counter() - wall, "key": _key(job)}
@@ -124,6 +138,26 @@ def svm_accuracy_of(data, trials, out_dir: Path, config):
     return accuracy
 
 
+def depth_geometry_accuracy_of(data, trials, config):
+    """A function (train trials, test trials) -> the depth-geometry row's test accuracy (the
+    cylinder fit's features into the ceiling's forest, as Table 1's row: training/depth_geometry.py);
+    None when the dataset does not record the fit."""
+    store = Dataset(data)
+    features = depth_geometry.fit_features(store, np.asarray(trials))
+    if features is None:
+        return None
+    feature_of = dict(zip(np.asarray(trials).tolist(), features))
+    labels = store.column("label").astype(int)
+
+    def accuracy(train_trials, test_trials) -> float:
+        model = ceiling.fit(np.array([feature_of[t] for t in train_trials]), labels[np.asarray(train_trials)],
+                            seed=config.evaluate.seed)
+        predicted = model.predict(np.array([feature_of[t] for t in test_trials]))
+        return float(np.mean(predicted == labels[np.asarray(test_trials)]))
+
+    return accuracy
+
+
 def dataset_trials(data) -> tuple:
     """(the Dataset, its valid trials), refusing a dataset without any."""
     store = Dataset(data)
@@ -135,7 +169,7 @@ def dataset_trials(data) -> tuple:
 
 def trainable(store: Dataset, variants, where: str) -> list:
     """The variants the dataset records every input of; the others are named on stdout."""
-    skipped = untrainable(store, [v for v in variants if v != SVM])
+    skipped = untrainable(store, [v for v in variants if v not in SCRIPTED])
     for variant, names in skipped.items():
         print(f"{where}: not running {variant} (reads {', '.join(names)}, which the dataset does not record)")
     return [v for v in variants if v not in skipped]

@@ -43,7 +43,8 @@ def test_bad_fractions_are_refused(text):
 
 def test_learning_curves_table_and_resume(data_dir, tmp_path, monkeypatch):
     config = load_config("tiny", FAST)
-    kw = dict(data=data_dir, out=tmp_path, config=config, fractions=(0.5, 1.0), variants=("tactile", "indentation_svm"),
+    kw = dict(data=data_dir, out=tmp_path, config=config, fractions=(0.5, 1.0),
+              variants=("tactile", "indentation_svm", "depth_geometry"),
               splits=1)
     result = learning_curves.learning_curves(**kw)
     split = result["splits"][0]
@@ -57,7 +58,7 @@ def test_learning_curves_table_and_resume(data_dir, tmp_path, monkeypatch):
     trained = json.loads((tmp_path / "split-0" / "fraction-0.5" / "tactile" / training_runs.RESULT).read_text())
     assert set(ids[trained["key"]["train_trials"]]) == set(subsets[0.5]["objects"])
     table = (tmp_path / "learning_curves.md").read_text()
-    assert "| fraction | training objects | training trials | tactile | indentation_svm |" in table
+    assert "| fraction | training objects | training trials | tactile | indentation_svm | depth_geometry |" in table
     assert f"| 0.5 | {len(subsets[0.5]['objects'])}.0 | {subsets[0.5]['trials']}.0 |" in table
     assert (tmp_path / "learning_curves.png").stat().st_size > 0
     assert json.loads((tmp_path / "learning_curves.json").read_text())["rows"] == result["rows"]
@@ -69,7 +70,7 @@ def test_learning_curves_table_and_resume(data_dir, tmp_path, monkeypatch):
     assert learning_curves.learning_curves(**kw)["rows"] == result["rows"]
     # A changed config is a different run: trained again, not reused.
     with pytest.raises(AssertionError, match="trained again"):
-        learning_curves.learning_curves(**{**kw, "config": load_config("tiny", [*FAST, "train.lr=0.001"])})
+        learning_curves.learning_curves(**{**kw, "config": load_config("tiny", [*FAST, "train.lr=0.0005"])})
 
 
 def test_whole_frame_config_crops_nothing(data_dir):

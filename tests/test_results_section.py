@@ -1,29 +1,50 @@
 """The README's Results section is generated from a study (studies/reproduction/summary.py) and
 copied between two markers (studies/reproduction/readme.py)."""
 
+import numpy as np
 import pytest
 
 from studies.reproduction import readme, summary
 
 
-def _row(key, method, mean, stderr):
-    return {"key": key, "method": method, "mean": mean, "stderr": stderr}
+def _table1(correct: dict, objects, train_accuracy=None) -> dict:
+    """A Table 1 result from rows' 0/1 correctness on the same test trials, with the comparisons
+    training/table1.py draws (the paired bootstrap over `objects`)."""
+    from training.table1 import paired_comparisons
+
+    labels = np.ones(len(objects), int)
+    names = {"tactile": "Tactile (both)", "vision": "Vision only", "depth": "Depth",
+             "vision_pose": "Vision + gripper pose", "chance": "Chance", "camera_truth": "Ceiling"}
+    rows = [{"key": key, "method": names[key], "accuracy": float(np.mean(c)), "mean": float(np.mean(c)), "stderr": 0.0,
+             "interval_95": [0.0, 1.0], "train_accuracy_per_split": [(train_accuracy or {}).get(key)]}
+            for key, c in correct.items() if key != "camera_truth"]
+    pooled = {"objects": list(objects), "labels": labels.tolist(),
+              "predicted": {key: np.asarray(c, int).tolist() for key, c in correct.items()}}
+    return {"rows": rows, "reference_rows": [{"key": "camera_truth", "method": "Ceiling"}],
+            "comparisons": paired_comparisons(pooled, seed=0), "splits": [{}] * 5, "cross_validation": "kfold"}
 
 
-def test_rows_above_chance_follow_the_stated_rule():
-    table1 = {"rows": [_row("tactile", "Tactile (both)", 0.82, 0.04),  # +22 against 2 x 4.7: above
-                       _row("vision", "Vision only", 0.53, 0.056),  # below chance: not above
-                       _row("depth", "Depth", 0.70, 0.03),  # +10 against 2 x 3.9 = 7.8: above
-                       _row("vision_pose", "Vision + gripper pose", 0.66, 0.03),  # +6 < 7.8: not above
-                       _row("chance", "Chance", 0.60, 0.025)]}
+def test_rows_against_chance_follow_the_paired_rule():
+    """40 objects of 5 test trials; chance right on 3 of each object's 5. Tactile right on all 5
+    (above); vision right on 1 (below); depth right on 3 (the same trials as chance: cannot tell);
+    the ceiling on 4 of 5."""
+    objects = np.repeat(np.arange(40), 5)
+    pattern = {"tactile": [1, 1, 1, 1, 1], "vision": [0, 0, 0, 0, 1], "depth": [1, 1, 1, 0, 0],
+               "vision_pose": [1, 1, 1, 0, 0], "chance": [1, 1, 1, 0, 0], "camera_truth": [1, 1, 1, 1, 0]}
+    table1 = _table1({k: np.tile(v, 40) for k, v in pattern.items()}, objects,
+                     train_accuracy={"vision": 0.95, "tactile": 0.9})
     split = summary.against_chance(table1)
-    assert [key for key, _, _ in split["above"]] == ["tactile", "depth"]
-    assert [key for key, _, _ in split["not_above"]] == ["vision", "vision_pose"]
+    assert [key for key, _, _ in split["above"]] == ["tactile"]
+    assert [key for key, _, _ in split["below"]] == ["vision"]
+    assert [key for key, _, _ in split["cannot tell"]] == ["vision_pose", "depth"]
     text = "\n".join(summary.modality_sentences(table1))
-    assert "above, Tactile (both) 82.0, Depth 70.0; not above, Vision only 53.0, Vision + gripper pose 66.0" in text
-    assert "every touch row is above chance and some camera rows are above chance and some not" in text
-    table1["rows"][2] = _row("depth", "Depth", 0.62, 0.03)
-    assert "no camera row is above chance" in "\n".join(summary.modality_sentences(table1))
+    assert ("above, Tactile (both) 100.0; below, Vision only 20.0; cannot tell, Vision + gripper pose 60.0, "
+            "Depth 60.0") in text
+    assert "every touch row is above chance and no camera row is above chance (some are below it)" in text
+    # A camera row below chance is a training failure, with its cause from its training accuracy.
+    assert "Vision only (training accuracy 95.0, test 20.0: it fits its training objects" in text
+    assert "over-fitting" in text
+    assert "Vision only -60.0 [-60.0, -60.0], below" in text  # against the ceiling, trial by trial
     assert summary.modality_sentences({"rows": table1["rows"][:-1]}) == []  # no chance row: nothing said
 
 
@@ -64,9 +85,9 @@ def test_the_study_command_names_every_option_that_changes_its_results(tmp_path)
     from training.launch import TrainLauncher
 
     plain = study_command(StudyOptions(out=tmp_path, scale=get_scale("smoke"), workers=2))
-    assert plain == f"drake-grasp study --scale smoke --out {tmp_path} --workers 2"
+    assert plain == f"drake-grasp study --scale smoke --out {tmp_path.name} --workers 2"  # no machine path
     changed = study_command(StudyOptions(out=tmp_path, scale=get_scale("smoke"), workers=2, train_config="cpu",
                                          train_overrides=("train.epochs=1",), gelsight_sensor="taxim-ball-4mm",
                                          train_launcher=TrainLauncher("torchrun", nproc_per_node=2)))
-    assert changed == (f"drake-grasp study --scale smoke --out {tmp_path} --train-config cpu --set train.epochs=1 "
+    assert changed == (f"drake-grasp study --scale smoke --out {tmp_path.name} --train-config cpu --set train.epochs=1 "
                        "--train-launcher torchrun --nproc-per-node 2 --gelsight-sensor taxim-ball-4mm --workers 2")

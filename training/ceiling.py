@@ -86,12 +86,20 @@ def fit(features: np.ndarray, labels: np.ndarray, *, seed: int):
     return RandomForestClassifier(random_state=seed, n_jobs=1).fit(features, labels)
 
 
-def split_accuracies(features: np.ndarray, labels: np.ndarray, train: np.ndarray, test: np.ndarray, *,
-                     seed: int) -> dict:
-    """{row key: test accuracy} of both rows for one split; train and test index the feature rows."""
+def split_predictions(features: np.ndarray, labels: np.ndarray, train: np.ndarray, test: np.ndarray, *,
+                      seed: int) -> dict:
+    """{row key: (len(test),) predicted 0/1} of both rows for one split; train and test index the
+    feature rows."""
     result = {}
     for _, key, with_force in ROWS:
         x = features if with_force else features[:, :-1]  # force_n is the last column
-        model = fit(x[train], labels[train], seed=seed)
-        result[key] = float((model.predict(x[test]) == labels[test].astype(int)).mean())
+        result[key] = fit(x[train], labels[train], seed=seed).predict(x[test]).astype(int)
     return result
+
+
+def split_accuracies(features: np.ndarray, labels: np.ndarray, train: np.ndarray, test: np.ndarray, *,
+                     seed: int) -> dict:
+    """{row key: test accuracy} of both rows for one split; train and test index the feature rows."""
+    truth = labels[test].astype(int)
+    return {key: float((predicted == truth).mean())
+            for key, predicted in split_predictions(features, labels, train, test, seed=seed).items()}

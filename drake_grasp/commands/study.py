@@ -38,9 +38,10 @@ def register(subparsers):
 
 
 def run(args) -> int:
-    """Collects the dataset on the training objects, runs Table 1 over three object-wise splits,
-    retrains the vision and tactile + vision networks on every object, runs Table 2 on the 12
-    held-out objects, draws the figures and writes report.md beside the paper's numbers. Stage by
+    """Collects the dataset on the training objects, runs Table 1 by object-wise 5-fold
+    cross-validation, retrains the vision and tactile + vision networks on every object, runs
+    Table 2 on the 12 held-out objects (each model under its calibrated probability and the
+    paper's plain sigmoid), draws the figures and writes report.md beside the paper's numbers. Stage by
     stage: rerun the same command after an interruption and it continues; a stage made from other
     inputs is an error until --redo."""
     from studies.reproduction.pipeline import StudyOptions, run_study

@@ -82,7 +82,7 @@ def run_train(args) -> int:
     --out."""
     from drake_grasp.dataset import Dataset
     from training.dataset import valid_trials
-    from training.splits import object_splits
+    from training.splits import evaluation_splits
     from training.train import train
 
     config = _load(args)
@@ -98,8 +98,7 @@ def run_train(args) -> int:
     else:
         if not 0 <= args.split < config.evaluate.splits:
             raise ValueError(f"--split must be 0..{config.evaluate.splits - 1}, got {args.split}")
-        splits = object_splits(trials, store.column("object_id"), splits=config.evaluate.splits,
-                               test_fraction=config.evaluate.test_fraction, seed=config.evaluate.seed)
+        splits = evaluation_splits(trials, store.column("object_id"), config.evaluate)
         split = splits[args.split]
         train_trials, test_trials, extra = split.train_trials, split.test_trials, {"split": split.summary()}
     metrics = train(data_dir=args.data, variant=args.model, out_dir=args.out, config=config,
@@ -115,9 +114,10 @@ def run_train(args) -> int:
 
 
 def run_table1(args) -> int:
-    """Trains and tests every Table 1 network over the config's object-wise splits (3), plus the
-    indentation-feature SVM and chance; writes table1.md, table1.json, table1.png. Finished runs are
-    reused, so an interrupted table resumes."""
+    """Trains and tests every Table 1 network over the config's object-wise splits (default 5-fold
+    cross-validation, every object tested once), plus the indentation-feature SVM, the depth-geometry
+    row, chance and the camera-visible reference rows, with paired comparisons; writes table1.md,
+    table1.json, table1.png. Finished runs are reused, so an interrupted table resumes."""
     from training.table1 import run_table1 as run
 
     config = _load(args)

@@ -14,9 +14,16 @@ from drake_grasp.collection.planner import XY_SIGMA_M
 from drake_grasp.objects import PROPERTY_COUPLING, catalog, property_correlations
 from drake_grasp.selection.table2 import p_text as _p
 from drake_grasp.selection.table2 import read_statistics, statistics_lines
-from drake_grasp.stats import VERDICT_RULE, binomial_difference_se, compare_with_paper, detectable_difference
+from drake_grasp.stats import (
+    ABOVE,
+    BELOW,
+    VERDICT_RULE,
+    binomial_difference_se,
+    compare_with_paper,
+    detectable_difference,
+)
 from training.config import FRONT_CROP_CPU
-from training.table1 import calibration_markdown
+from training.table1 import calibration_markdown, comparisons_markdown, split_description, train_accuracy_text
 
 # Calandra et al. 2017, Table 1 (test accuracy %, mean +- standard error over 3 splits).
 PAPER_TABLE1 = {"tactile_vision": (77.8, 0.3), "vision": (68.8, 1.0), "vision_pose": (68.8, 1.3),
@@ -38,29 +45,40 @@ def _pct(value, digits=1) -> str:
     return "n/a" if value is None else f"{100 * value:.{digits}f}"
 
 
+def _table1_accuracy(row: dict) -> str:
+    """Pooled accuracy with its 95% interval, or mean +- se for a table written before issue 28."""
+    if "interval_95" in row:
+        low, high = row["interval_95"]
+        return f"{100 * row['accuracy']:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
+    return f"{100 * row['mean']:.1f} +- {100 * row['stderr']:.1f}"
+
+
 def table1_section(table1: dict) -> list:
     lines = ["## Table 1: grasp-outcome prediction on held-out objects", "",
-             f"Test accuracy (%) over {len(table1['splits'])} object-wise splits, mean +- standard error; "
+             f"Test accuracy (%) over {split_description(table1)}: over the pooled test trials with its 95% interval "
+             f"from a bootstrap over the test objects, and per split; the training accuracy (mean over the splits, "
+             f"on the trials each network was fitted on) beside it, so under- and over-fitting show. "
              f"{table1['valid_trials']} valid trials (the paper: {PAPER_GRASPS:,} grasps); training config "
              f"`{table1['config']['name']}`.", "",
-             "| Method | paper | this run | per split |", "|---|---|---|---|"]
+             "| Method | paper | this run [95% interval] | per split | training accuracy |", "|---|---|---|---|---|"]
     for row in table1["rows"]:
         paper = PAPER_TABLE1.get(row["key"])
         paper_text = f"{paper[0]:.1f} +- {paper[1]:.1f}" if paper else "-"
         splits = ", ".join(f"{100 * a:.1f}" for a in row["accuracy_per_split"])
-        lines.append(f"| {row['method']} | {paper_text} | {100 * row['mean']:.1f} +- {100 * row['stderr']:.1f} "
-                     f"| {splits} |")
+        lines.append(f"| {row['method']} | {paper_text} | {_table1_accuracy(row)} | {splits} | "
+                     f"{train_accuracy_text(row)} |")
     reference = table1.get("reference_rows", [])
     for row in reference:  # vision's ceiling (training/ceiling.py): simulator truth, no paper value
         splits = ", ".join(f"{100 * a:.1f}" for a in row["accuracy_per_split"])
-        lines.append(f"| *Reference, not a sensor:* {row['method']} | - | {100 * row['mean']:.1f} +- "
-                     f"{100 * row['stderr']:.1f} | {splits} |")
+        lines.append(f"| *Reference, not a sensor:* {row['method']} | - | {_table1_accuracy(row)} | {splits} | "
+                     f"{train_accuracy_text(row)} |")
     if reference:
         lines += ["", "The reference rows read the simulator's truth, not an image (a random forest on the gripper's "
                   "offset, height and angle relative to the object, its size and material; `training/ceiling.py`): "
                   "a camera row near the first has recovered about what a camera could tell of the grasp, one "
                   "well below it has not, and the second row's gain over the first is what the grip force, which "
                   "only touch perceives, adds to that."]
+    lines += comparisons_markdown(table1)
     calibration = calibration_markdown(table1)
     if calibration:  # the paper reports no calibration: these are this run's only
         lines += calibration + ["", "A temperature changes no prediction's side of 0.5, so the accuracies above are "
@@ -120,6 +138,35 @@ def reobservation_sentence(table2: dict) -> str:
             "(re-fits of re-images: " + "; ".join(parts) + ").")
 
 
+def _rule(row: dict) -> str:
+    """A Table 2 row's probability rule (runner.Scheme.probability; calibrated before it existed)."""
+    return row.get("probability", "calibrated")
+
+
+def both_rules_sentences(table2: dict, statistics: dict) -> list:
+    """Per model: its Table 2 success under the calibrated probability and under the plain sigmoid
+    (the paper's rule), how many grasps each lifted and how many trials ran to the cap, and the
+    trial-by-trial difference: whether a scheme that rarely lifts is held back by its model or by
+    its calibration (issue 28)."""
+    rows = {(_variant(r), r["proposer"], _rule(r)): r for r in table2["rows"]}
+    lines = []
+    for (variant, proposer, rule), raw in rows.items():
+        calibrated = rows.get((variant, proposer, "calibrated"))
+        if rule != "raw" or calibrated is None:
+            continue
+        rates = {name: statistics["schemes"][row["scheme"]] for name, row in (("calibrated", calibrated), ("raw", raw))}
+        pair = _pair(statistics, raw["scheme"], calibrated["scheme"])
+        said = (f"; plain minus calibrated {100 * pair['difference']:+.0f} +- {100 * pair['difference_se']:.0f} "
+                f"points trial by trial, McNemar's exact {_p(pair['mcnemar_p'])}" if pair else "")
+        cap = table2["max_attempts"]
+        lines.append(f"- **Table 2 under both rules, {calibrated['label']}**: calibrated sigmoid(logit / T) "
+                     f"{_pct(rates['calibrated']['success_rate'], 0)}% ({rates['calibrated']['lifted']} lifted, "
+                     f"{calibrated['status_counts']['gave_up']} trials ran to the cap of {cap}); the paper's plain "
+                     f"sigmoid {_pct(rates['raw']['success_rate'], 0)}% ({rates['raw']['lifted']} lifted, "
+                     f"{raw['status_counts']['gave_up']} to the cap){said}.")
+    return lines
+
+
 def _variant(row: dict) -> str:
     """baseline, or the network's variant (a table2 scheme folder is variant[+proposer][-k])."""
     return row["scheme"].partition("+")[0].partition("-")[0]
@@ -154,6 +201,14 @@ def _pair(statistics: dict, a: str, b: str) -> dict | None:
     return None
 
 
+def _table1_pair(table1: dict, a: str, b: str) -> dict | None:
+    return next((c for c in table1.get("comparisons", []) if (c["a"], c["b"]) == (a, b)), None)
+
+
+def _paired_words(verdict: str) -> str:
+    return {ABOVE: "above", BELOW: "below"}.get(verdict, "not distinguishable from")
+
+
 def discussion(table1: dict, table2: dict, dataset: dict, statistics: dict | None = None) -> list:
     lines = ["## Discussion", "",
              f"Each difference below is set against the paper's by one rule (`drake_grasp/stats.py`, "
@@ -161,22 +216,38 @@ def discussion(table1: dict, table2: dict, dataset: dict, statistics: dict | Non
     tv, vision = _row(table1, "tactile_vision"), _row(table1, "vision")
     tactile, svm, chance = _row(table1, "tactile"), _row(table1, "indentation_svm"), _row(table1, "chance")
     if tv and vision:
-        gain = 100 * (tv["mean"] - vision["mean"])
-        noise = 100 * math.hypot(tv["stderr"], vision["stderr"])
         paper = PAPER_TABLE1["tactile_vision"][0] - PAPER_TABLE1["vision"][0]
         paper_se = math.hypot(PAPER_TABLE1["tactile_vision"][1], PAPER_TABLE1["vision"][1])
-        lines.append(f"- **Table 1, touch + vision against vision only**: "
-                     f"{_against_paper(gain, noise, paper, paper_se, 'its Table 1 standard errors combined')}"
-                     f"{_zero(gain, noise, 'the two networks')}.")
+        basis = "its Table 1 standard errors combined"
+        paired = _table1_pair(table1, "tactile_vision", "vision")
+        if paired is not None:  # the same test trials, the bootstrap over objects (issue 28)
+            gain, noise = 100 * paired["difference"], 100 * paired["se"]
+            low, high = (100 * v for v in paired["interval"])
+            lines.append(f"- **Table 1, touch + vision against vision only**, paired on the same test trials: "
+                         f"{_against_paper(gain, noise, paper, paper_se, basis)}; the paired 95% interval of the "
+                         f"difference is [{low:+.1f}, {high:+.1f}], so touch + vision is "
+                         f"{_paired_words(paired['verdict'])} vision only in this run.")
+        else:
+            gain = 100 * (tv["mean"] - vision["mean"])
+            noise = 100 * math.hypot(tv["stderr"], vision["stderr"])
+            lines.append(f"- **Table 1, touch + vision against vision only**: "
+                         f"{_against_paper(gain, noise, paper, paper_se, basis)}"
+                         f"{_zero(gain, noise, 'the two networks')}.")
     if tactile and vision:
-        lines.append(f"- **Touch alone against vision alone**: {100 * tactile['mean']:.1f}% against "
-                     f"{100 * vision['mean']:.1f}% (the paper: 75.6% against 68.8%).")
+        paired = _table1_pair(table1, "tactile", "vision")
+        said = (f"; paired, {100 * paired['difference']:+.1f} points [{100 * paired['interval'][0]:+.1f}, "
+                f"{100 * paired['interval'][1]:+.1f}]: touch alone is {_paired_words(paired['verdict'])} vision alone"
+                if paired else "")
+        lines.append(f"- **Touch alone against vision alone**: {100 * tactile.get('accuracy', tactile['mean']):.1f}% "
+                     f"against {100 * vision.get('accuracy', vision['mean']):.1f}% (the paper: 75.6% against 68.8%)"
+                     f"{said}.")
     if svm and chance:
-        lines.append(f"- **Hand-made indentation features** (the linear SVM): {100 * svm['mean']:.1f}% against "
-                     f"chance {100 * chance['mean']:.1f}% (the paper: 72.7% against 61.8%). Our chance row is the "
-                     f"majority-class rate of the test objects; the collected success rate is "
+        lines.append(f"- **Hand-made indentation features** (the linear SVM): "
+                     f"{100 * svm.get('accuracy', svm['mean']):.1f}% against chance "
+                     f"{100 * chance.get('accuracy', chance['mean']):.1f}% (the paper: 72.7% against 61.8%). "
+                     f"Our chance row is the majority-class rate of the test objects; the collected success rate is "
                      f"{_pct(dataset.get('success_rate'))}%.")
-    schemes = {_variant(r): r for r in table2["rows"] if r["proposer"] == "random"}
+    schemes = {_variant(r): r for r in table2["rows"] if r["proposer"] == "random" and _rule(r) == "calibrated"}
     base, tv2, vis2 = (schemes.get(k) for k in ("baseline", "tactile_vision", "vision"))
     if base and tv2 and vis2 and statistics:
         n = table2["plan"]["trials_per_object"] * len(table2["objects"])
@@ -213,6 +284,8 @@ def discussion(table1: dict, table2: dict, dataset: dict, statistics: dict | Non
             paper, paper_se = 100 * (p_a - p_b), 100 * binomial_difference_se(p_a, p_b, PAPER_TABLE2_TRIALS)
             lines.append(f"- **Table 2, {title}**: {_against_paper(ours, ours_se, paper, paper_se, basis)}; "
                          f"McNemar's exact {_p(pair['mcnemar_p'])}{_zero(ours, ours_se, 'the two schemes')}.")
+    if statistics:
+        lines += both_rules_sentences(table2, statistics)
     lines += ["", PHYSICS.format(front_px=FRONT_CROP_CPU, friction_cues=friction_cues()), ""]
     return lines
 
