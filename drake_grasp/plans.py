@@ -22,6 +22,10 @@ from drake_grasp.scenario import check_force
 
 DEFAULT_THRESHOLD = 0.9  # the paper's: lift when the model predicts at least this
 DEFAULT_MAX_ATTEMPTS = 50  # the paper's longest trial needed 45 grasps
+# How a model scheme turns the network's logit into the probability it thresholds: "calibrated",
+# sigmoid(logit / T) with the checkpoint's temperature (training/calibration.py); "raw", the plain
+# sigmoid(logit), as the paper thresholds it (issue 28: Table 2 under both rules).
+PROBABILITY_RULES = ("calibrated", "raw")
 
 
 @dc.dataclass(frozen=True)

@@ -353,8 +353,53 @@ def test_a_model_scheme_gets_its_scorer_from_an_injected_loader_that_pickles(tin
     copy = pickle.loads(pickle.dumps(scheme))
     assert copy == scheme and isinstance(copy.loader, CheckpointLoader)
     assert copy.variant() == "tactile_vision" and copy.name() == "tactile_vision+cem"
-    assert set(scheme.to_dict()) == {"model", "proposer", "threshold", "max_attempts", "device", "reobserve"}
+    assert set(scheme.to_dict()) == {"model", "proposer", "threshold", "max_attempts", "device", "reobserve",
+                                     "probability"}
     assert scheme.identity()["model"] != str(run)  # the checkpoint's hash, not its path
+
+
+def test_the_paper_rule_thresholds_the_plain_sigmoid(tiny_tactile_vision_run):
+    """Table 2 under both rules (issue 28): a "raw" scheme's scorer divides by no temperature, is
+    another scheme (its own folder and identity), and says so in its label; the calibrated scheme's
+    identity is what it was before the rule existed, so finished evaluations are still reused."""
+    from drake_grasp.pool import worker_state
+    from drake_grasp.scenario import load_scenario
+    from drake_grasp.selection.runner import Scheme, _scorer
+    from drake_grasp.selection.table2 import label
+    from training.checkpoint import read_meta, temperature
+    from training.scorer import CHECKPOINTS
+
+    _, run = tiny_tactile_vision_run
+    calibrated = Scheme(str(run), loader=CHECKPOINTS)
+    raw = Scheme(str(run), probability="raw", loader=CHECKPOINTS)
+    assert raw.name() == "tactile_vision+raw" and calibrated.name() == "tactile_vision"
+    assert "probability" not in calibrated.identity() and raw.identity()["probability"] == "raw"
+    assert label(raw.name()).endswith("plain sigmoid (the paper's rule)")
+    # The rule reaches the loader (a recording stand-in for training.scorer.CHECKPOINTS).
+    asked = []
+
+    class Recording:
+        def checkpoint(self, model):
+            return CHECKPOINTS.checkpoint(model)
+
+        def variant(self, checkpoint):
+            return "tactile_vision"
+
+        def load(self, checkpoint, device, threads, sensors=None, *, calibrated=True):
+            asked.append(calibrated)
+            return CHECKPOINTS.load(checkpoint, device, None, sensors, calibrated=calibrated)
+
+    scenario = load_scenario()
+    worker_state("evaluation").pop("scorers", None)  # scorers earlier tests loaded in this process
+    for rule in ("calibrated", "raw"):
+        _scorer(Scheme(str(run), probability=rule, loader=Recording()), scenario)
+    assert asked == [True, False]
+    # And the checkpoint loader gives the plain sigmoid a temperature of 1.
+    path = CHECKPOINTS.checkpoint(str(run))
+    assert CHECKPOINTS.load(path, "cpu", None, calibrated=False).temperature == 1.0
+    assert CHECKPOINTS.load(path, "cpu", None).temperature == pytest.approx(temperature(read_meta(path), path))
+    with pytest.raises(ValueError, match="--probability must be one of calibrated, raw"):
+        Scheme(str(run), probability="softmax", loader=CHECKPOINTS)
 
 
 def test_two_workers_give_the_same_trials_as_one(fast_scenario_yaml, tmp_path):

@@ -119,7 +119,7 @@ def test_the_loop_checks_a_network_against_the_sensors_of_the_scenario_it_sees(t
         def variant(self, checkpoint):
             return "tactile"
 
-        def load(self, checkpoint, device, threads, sensors=None):
+        def load(self, checkpoint, device, threads, sensors=None, calibrated=True):
             seen.append(sensors)
             return object()
 

@@ -3,9 +3,11 @@
 
     drake-grasp evaluate --model RUN|baseline --objects heldout --trials-per-object 10 --out DIR
                          [--workers K] [--proposer random|cem] [--threshold 0.9] [--max-attempts 50]
-                         [--seed 0] [--device cpu|cuda|auto] [--scenario FILE] [--meshcat] [--json]
+                         [--seed 0] [--device cpu|cuda|auto] [--probability calibrated|raw] [--scenario FILE]
+                         [--meshcat] [--json]
                          [--backend local|ray] [--ray-address ADDR]
-    drake-grasp table2 --models RUN1,RUN2,... --out DIR [--proposers random,cem] [same options]
+    drake-grasp table2 --models RUN1,RUN2,... --out DIR [--proposers random,cem] [--probabilities calibrated,raw]
+                       [same options]
 """
 
 import json
@@ -15,6 +17,7 @@ import sys
 from drake_grasp.commands import command_parser
 from drake_grasp.commands.options import add_option, add_options, backend_of, check_workers
 from drake_grasp.commands.train import add_mixed_sensors_option
+from drake_grasp.plans import PROBABILITY_RULES
 from drake_grasp.selection.proposers import PROPOSERS
 
 # What the commands run is imported inside them: the CLI imports every command module to build
@@ -44,6 +47,9 @@ def register(subparsers):
                         help="a training run folder (drake-grasp train --out RUN), or baseline")
     parser.add_argument("--proposer", default="random", choices=PROPOSERS,
                         help="random search (the paper) or cross-entropy search scored by the model")
+    parser.add_argument("--probability", default="calibrated", choices=PROBABILITY_RULES,
+                        help="threshold the calibrated probability sigmoid(logit / T) (default) or the plain "
+                             "sigmoid, the paper's rule")
     add_option(parser, "meshcat", help="show the trials in Meshcat, in real time (one worker)")
     add_option(parser, "json", help="print the summary as one JSON object")
     _common(parser)
@@ -53,6 +59,10 @@ def register(subparsers):
     table.add_argument("--models", required=True, help="comma-separated training run folders")
     table.add_argument("--proposers", default="random",
                        help=f"comma-separated proposers run with every model: {', '.join(PROPOSERS)} (default random)")
+    table.add_argument("--probabilities", default="calibrated",
+                       help=f"comma-separated probability rules run with every model: "
+                            f"{', '.join(PROBABILITY_RULES)} (calibrated: sigmoid(logit / T); raw: the plain "
+                            f"sigmoid, the paper's; default calibrated)")
     _common(table)
 
 
@@ -86,7 +96,7 @@ def run_evaluate(args) -> int:
 
     plan, backend = _plan(args), backend_of(args)
     scheme = Scheme(args.model, proposer=args.proposer, threshold=args.threshold, max_attempts=args.max_attempts,
-                    device=args.device, reobserve=not args.no_reobserve,
+                    device=args.device, reobserve=not args.no_reobserve, probability=args.probability,
                     loader=_loader([args.model], args.allow_mixed_sensors))
     meshcat = None
     if args.meshcat:
@@ -122,7 +132,12 @@ def run_table2(args) -> int:
     unknown = sorted(set(proposers) - set(PROPOSERS))
     if unknown or not proposers:
         raise ValueError(f"--proposers: unknown {unknown or 'none given'} (known: {', '.join(PROPOSERS)})")
+    rules = tuple(p.strip() for p in args.probabilities.split(",") if p.strip())
+    unknown = sorted(set(rules) - set(PROBABILITY_RULES))
+    if unknown or not rules:
+        raise ValueError(f"--probabilities: unknown {unknown or 'none given'} (known: {', '.join(PROBABILITY_RULES)})")
     result = run(models, plan, args.out, loader=_loader(models, args.allow_mixed_sensors), proposers=proposers,
+                 probabilities=rules,
                  threshold=args.threshold, max_attempts=args.max_attempts, device=args.device,
                  workers=args.workers or 1, progress=not args.no_progress, reobserve=not args.no_reobserve,
                  backend=backend)

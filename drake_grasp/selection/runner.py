@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from drake_grasp import __version__, sensor_models, storage
 from drake_grasp.locking import output_lock
-from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, check_selection
+from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, PROBABILITY_RULES, check_selection
 from drake_grasp.pool import Backend, exit_if_orphaned, run_tasks, worker_state
 from drake_grasp.scenario import gelsight_sensors, load_scenario, resolved_scenario_hash
 from drake_grasp.selection.proposers import PROPOSERS
@@ -51,6 +51,7 @@ class Scheme:
     # Re-image the scene after every rejected closure and re-fit when the object moved
     # (selection/selector.py; docs/decisions.md, "Re-observing the object between closures").
     reobserve: bool = True
+    probability: str = "calibrated"  # one of PROBABILITY_RULES
     # How `model` becomes a scorer (training.scorer.CHECKPOINTS); needed unless baseline. Not part
     # of what the scheme is: excluded from equality and from to_dict().
     loader: ScorerLoader | None = dc.field(default=None, compare=False, repr=False)
@@ -62,6 +63,8 @@ class Scheme:
         if self.device not in ("cpu", "cuda", "auto") and not (
                 self.device.startswith("cuda:") and self.device[5:].isdigit()):
             raise ValueError(f"--device must be cpu, cuda, cuda:N or auto, got {self.device!r}")
+        if self.probability not in PROBABILITY_RULES:
+            raise ValueError(f"--probability must be one of {', '.join(PROBABILITY_RULES)}, got {self.probability!r}")
         if not self.is_baseline:
             if self.loader is None:
                 raise ValueError(f"scheme {self.model!r}: a model scheme needs a scorer loader "
@@ -86,19 +89,24 @@ class Scheme:
 
     def name(self, variant: str | None = None) -> str:
         """A short label: baseline, or the variant (+cem with the cross-entropy proposer)."""
-        return scheme_label(variant or self.variant(), self.proposer)
+        return scheme_label(variant or self.variant(), self.proposer, self.probability)
 
     def identity(self) -> dict:
         """What makes two runs of the scheme the same: the checkpoint's bytes, not its path."""
         values = self.to_dict()
         values.pop("device")  # a GPU and a CPU give the same verdicts up to rounding
+        if self.is_baseline or self.probability == "calibrated":
+            values.pop("probability")  # what evaluations made before the rule existed did: still reused
         if not self.is_baseline:
             values["model"] = hashlib.sha256(self.checkpoint().read_bytes()).hexdigest()[:16]
         return values
 
 
-def scheme_label(variant: str, proposer: str) -> str:
-    return variant if variant == "baseline" or proposer == "random" else f"{variant}+{proposer}"
+def scheme_label(variant: str, proposer: str, probability: str = "calibrated") -> str:
+    """'vision', 'vision+cem', 'vision+raw' (the plain sigmoid), 'vision+cem+raw'; 'baseline'."""
+    if variant == "baseline":
+        return variant
+    return variant + ("" if proposer == "random" else f"+{proposer}") + ("" if probability == "calibrated" else "+raw")
 
 
 @dc.dataclass(frozen=True)
@@ -155,10 +163,11 @@ def _scorer(scheme: Scheme, scenario):
     state = worker_state("evaluation")
     scorers = state.setdefault("scorers", {})
     sensors = sensor_models.current(gelsight_sensors(scenario))
-    key = (scheme.model, json.dumps(sensors, sort_keys=True))
+    key = (scheme.model, json.dumps(sensors, sort_keys=True), scheme.probability)
     if key not in scorers:
         scorers[key] = scheme.loader.load(_checkpoint_here(scheme, state.get("checkpoints", {})),
-                                          scheme.device, state.get("threads", 1), sensors)
+                                          scheme.device, state.get("threads", 1), sensors,
+                                          calibrated=scheme.probability == "calibrated")
     return scorers[key]
 
 
@@ -185,7 +194,7 @@ def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, meshcat=None):
                                          max_attempts=scheme.max_attempts, reobserve=scheme.reobserve,
                                          meshcat=meshcat,
                                          scheme_name=scheme_label(scorer.variant if scorer else "baseline",
-                                                                  scheme.proposer))
+                                                                  scheme.proposer, scheme.probability))
         state["key"] = key
     return state["world"]
 

@@ -34,8 +34,10 @@ class ScorerLoader(Protocol):
     def variant(self, checkpoint: Path) -> str:
         """The model's Table 1 variant, read without building the network."""
 
-    def load(self, checkpoint: Path, device: str, threads: int | None, sensors: dict | None = None) -> GraspScorer:
+    def load(self, checkpoint: Path, device: str, threads: int | None, sensors: dict | None = None, *,
+             calibrated: bool = True) -> GraspScorer:
         """The scorer; `threads` is torch's thread count for the whole process (None: leave it);
+        `calibrated`: the probability with the model's calibration (True) or its plain sigmoid;
         `sensors`: the sensor models of the scenario the scorer will be fed
         (drake_grasp/sensor_models.py `current`; None: the default scenario's), which a loader
         may check the model's training data against. Call it before the process's first camera

@@ -36,9 +36,11 @@ LABELS = {  # the paper's row names; other Table 1 networks keep theirs
 
 
 def label(name: str) -> str:
-    variant, _, proposer = name.partition("+")
+    """A scheme folder's name (runner.scheme_label) as Table 2 prints it."""
+    variant, *options = name.split("+")
     text = LABELS.get(variant, variant)
-    return f"{text} (CEM search)" if proposer == "cem" else text
+    text += " (CEM search)" if "cem" in options else ""
+    return text + (", plain sigmoid (the paper's rule)" if "raw" in options else "")
 
 
 def paired(baseline: list, other: list) -> dict:
@@ -102,24 +104,28 @@ def read_statistics(result: dict, folder) -> dict:
                       result["max_attempts"])
 
 
-def run_table2(models, plan: EvaluationPlan, out_dir, *, loader=None, proposers=("random",), threshold=0.9,
-               max_attempts=50, device="cpu", workers=1, progress=True, reobserve=True, backend="local") -> dict:
+def run_table2(models, plan: EvaluationPlan, out_dir, *, loader=None, proposers=("random",),
+               probabilities=("calibrated",), threshold=0.9, max_attempts=50, device="cpu", workers=1, progress=True,
+               reobserve=True, backend="local") -> dict:
     """`models`: training run folders, made scorers by `loader` (training.scorer.CHECKPOINTS);
-    reobserve: every scheme re-images the scene between closures (runner.Scheme); backend:
-    drake_grasp.pool's, for every scheme's evaluation (runner.evaluate)."""
+    every model runs with each of `proposers` and each of `probabilities` (runner.PROBABILITY_RULES:
+    its calibrated probability, the paper's plain sigmoid); reobserve: every scheme re-images the
+    scene between closures (runner.Scheme); backend: drake_grasp.pool's, for every scheme's
+    evaluation (runner.evaluate)."""
     with output_lock(out_dir, "table2"):
-        return _run_table2(models, plan, Path(out_dir), loader=loader, proposers=proposers, threshold=threshold,
-                           max_attempts=max_attempts, device=device, workers=workers, progress=progress,
-                           reobserve=reobserve, backend=backend)
+        return _run_table2(models, plan, Path(out_dir), loader=loader, proposers=proposers,
+                           probabilities=probabilities, threshold=threshold, max_attempts=max_attempts, device=device,
+                           workers=workers, progress=progress, reobserve=reobserve, backend=backend)
 
 
-def _run_table2(models, plan, out_dir: Path, *, loader, proposers, threshold, max_attempts, device, workers,
-                progress, reobserve, backend) -> dict:
+def _run_table2(models, plan, out_dir: Path, *, loader, proposers, probabilities, threshold, max_attempts, device,
+                workers, progress, reobserve, backend) -> dict:
     schemes = [Scheme("baseline", threshold=threshold, max_attempts=max_attempts, reobserve=reobserve)]
     for model in models:
-        for proposer in proposers:
-            schemes.append(Scheme(model, proposer=proposer, threshold=threshold, max_attempts=max_attempts,
-                                  device=device, reobserve=reobserve, loader=loader))
+        for probability in probabilities:
+            for proposer in proposers:
+                schemes.append(Scheme(model, proposer=proposer, threshold=threshold, max_attempts=max_attempts,
+                                      device=device, reobserve=reobserve, probability=probability, loader=loader))
     start = time.perf_counter()
     rows, names, folders = [], [], []
     for scheme in schemes:
@@ -135,12 +141,13 @@ def _run_table2(models, plan, out_dir: Path, *, loader, proposers, threshold, ma
     for k, summary in enumerate(rows):  # each cross-entropy search against the same model's random search
         if summary["scheme"]["proposer"] != "random":
             for j, other in enumerate(rows):
-                if other["scheme"]["model"] == summary["scheme"]["model"] and other["scheme"]["proposer"] == "random":
+                if (other["scheme"]["model"] == summary["scheme"]["model"] and other["scheme"]["proposer"] == "random"
+                        and _rule(other) == _rule(summary)):
                     summary["vs_random"] = paired(outcomes[j], outcomes[k])
     result = {"objects": list(plan.object_ids), "plan": plan.identity(), "threshold": threshold,
               "max_attempts": max_attempts, "reobserve": reobserve, "seconds": time.perf_counter() - start,
               "rows": [{"scheme": folder, "label": label(s["name"]), "model": s["scheme"]["model"],
-                        "proposer": s["scheme"]["proposer"],
+                        "proposer": s["scheme"]["proposer"], "probability": _rule(s),
                         "per_object": {o: s["per_object"][o]["success_rate"] for o in plan.object_ids},
                         "total_success": s["total_success"], "mean_attempts": s["mean_attempts"],
                         "median_attempts": s["median_attempts"], "max_attempts_used": s["max_attempts_used"],
@@ -153,6 +160,11 @@ def _run_table2(models, plan, out_dir: Path, *, loader, proposers, threshold, ma
     storage.write_text(out_dir / "table2.md", markdown(result))
     storage.write_json(out_dir / "table2.json", result, indent=1)  # last: the table is finished
     return result
+
+
+def _rule(summary: dict) -> str:
+    """A scheme's probability rule ("calibrated" for evaluations made before the rule existed)."""
+    return summary["scheme"].get("probability", "calibrated")
 
 
 def _pct(value) -> str:
