@@ -65,8 +65,9 @@ def test_scales_and_object_selections():
     assert paper.trials == 9269 and paper.trials_per_object == 10 and paper.max_attempts == 50
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15, blocked: at the rates measured 2026-12-23 (studies/reproduction/"
-                   "pipeline.py) the small study takes about 62 min on 2 cores, not 45; an XPASS means it fits again")
+@pytest.mark.xfail(strict=True, reason="issue 15, blocked: at the rates measured 2026-12-24 (studies/reproduction/"
+                   "pipeline.py) the small study, 848 grasps since issue 28 sized it by power, takes about 92 min on "
+                   "2 cores, not 45; an XPASS means it fits again")
 def test_the_small_scale_fits_its_budget_at_the_measured_rates():
     small = get_scale("small")
     seconds = estimate_seconds(small, "cpu", workers=2, cuda=False)
@@ -74,12 +75,19 @@ def test_the_small_scale_fits_its_budget_at_the_measured_rates():
     assert sum(seconds.values()) < 45 * 60
 
 
-def test_the_small_scale_takes_the_most_table2_trials_its_budget_allows():
-    # Sized by power within the time limit (scales.py): one more trial per held-out object would
-    # take the study past 45 minutes at the measured rates.
+def test_table2_trials_cost_what_the_estimate_says_and_the_budget_leaves_none_for_them():
+    """Issue 28: the old test added one trial per object to a study already over its budget, so it
+    could not fail. What can: each Table 2 trial per held-out object adds the measured per-trial
+    cost, and at the measured rates even one trial per object takes the study past 45 minutes, so
+    no Table 2 size fits (the xfail above says the same of the scale as it is)."""
     small = get_scale("small")
-    more = get_scale("small", trials_per_object=small.trials_per_object + 1)
-    assert sum(estimate_seconds(more, "cpu", workers=2, cuda=False).values()) > 45 * 60
+    base = estimate_seconds(small, "cpu", workers=2, cuda=False)
+    more = estimate_seconds(get_scale("small", trials_per_object=small.trials_per_object + 1), "cpu", workers=2,
+                            cuda=False)
+    assert more["table2"] > base["table2"] and {k: v for k, v in more.items() if k != "table2"} == {
+        k: v for k, v in base.items() if k != "table2"}
+    one = estimate_seconds(get_scale("small", trials_per_object=1), "cpu", workers=2, cuda=False)
+    assert sum(one.values()) > 45 * 60
 
 
 def test_the_study_simulates_the_gelsight_sensor_it_is_given_on_both_fingers(tmp_path, capsys):
@@ -135,8 +143,8 @@ def test_table1_section_sets_the_reference_rows_apart_from_the_papers():
                                  "accuracy_per_split": [0.75, 0.567, 0.60]}]
     lines = report.table1_section(table1)
     assert lines[:len(plain) - 1] == plain[:-1]  # the paper's rows as before
-    assert "| *Reference, not a sensor:* Camera-visible ground truth (ceiling) | - | 64.0 +- 5.6 | 75.0, 56.7, 60.0 |" \
-        in lines
+    assert ("| *Reference, not a sensor:* Camera-visible ground truth (ceiling) | - | 64.0 +- 5.6 | 75.0, 56.7, 60.0 "
+            "| - |") in lines  # no training accuracy recorded in this table
     assert any("only touch perceives" in line for line in lines)
 
 
@@ -236,11 +244,18 @@ def test_the_smoke_study_runs_end_to_end_resumes_and_refuses_stale_stages(tmp_pa
     assert main(args) == 0
     text = (out / "report.md").read_text()
     table1 = json.loads((out / "table1" / "table1.json").read_text())
-    for row in table1["rows"]:  # every Table 1 row of the run, beside the paper's number
-        assert f"| {row['method']} | {report.PAPER_TABLE1[row['key']][0]:.1f}" in text
-    assert [row["key"] for row in table1["rows"]] == ["tactile_vision", "vision", "indentation_svm", "chance"]
+    for row in table1["rows"]:  # every Table 1 row of the run, beside the paper's number where it has one
+        paper = report.PAPER_TABLE1.get(row["key"])
+        assert f"| {row['method']} | {f'{paper[0]:.1f}' if paper else '-'}" in text
+    assert [row["key"] for row in table1["rows"]] == ["tactile_vision", "vision", "indentation_svm", "depth_geometry",
+                                                      "chance"]
+    assert "Paired comparisons on the same test trials" in text  # the verdicts' rule and table (issue 28)
     table2 = json.loads((out / "table2" / "table2.json").read_text())
-    assert [row["label"] for row in table2["rows"]] == ["Data collection", "Vision only", "Tactile + vision"]
+    # Every model under its calibrated probability and under the paper's plain sigmoid (issue 28).
+    assert [row["label"] for row in table2["rows"]] == [
+        "Data collection", "Vision only", "Vision only, plain sigmoid (the paper's rule)", "Tactile + vision",
+        "Tactile + vision, plain sigmoid (the paper's rule)"]
+    assert "- **Table 2 under both rules, Vision only**: calibrated sigmoid(logit / T)" in text
     for row in table2["rows"]:
         assert f"| {row['label']} |" in text
     for name in ("gelsight_objects", "chronology", "objects_sheet", "table1", "table2", "success_vs_force",

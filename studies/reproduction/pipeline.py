@@ -25,6 +25,7 @@ from pydrake.common.yaml import yaml_dump_typed
 from drake_grasp.collection.runner import CollectionPlan, collect
 from drake_grasp.dataset import Dataset, dataset_info
 from drake_grasp.locking import output_lock
+from drake_grasp.plans import PROBABILITY_RULES
 from drake_grasp.pool import Backend
 from drake_grasp.scenario import Scenario, load_scenario, resolved_scenario_hash
 from drake_grasp.selection.runner import EvaluationPlan
@@ -56,15 +57,17 @@ RETRAINED = ("vision", "tactile_vision")  # the paper's Table 2 models, retraine
 # station build; 0.45-0.50 s CPU in benchmarks/bench_trial_profile.py).
 COLLECT_S_PER_TRIAL = 5.6
 COLLECT_S_PER_SHARD = 0.75
-# Training seconds per (trial x network) for the whole schedule of a config, wall time with
-# Table 1's two one-thread runs at once. cpu: the small study's Table 1 (21 trainings on ~254
-# trials each, with its calibration, SVM and reference rows) took 1200 s, 0.22 s. Its retraining
-# (the two camera networks on all 318 trials) took 384 s one after another with one thread; side
-# by side as Table 1's runs (run_jobs, since 2026-12-23, the same weights bit for bit) 264 s, 1.9
-# times the Table 1 rate (RETRAIN_FACTOR; the stage's _retrain run alone on that study's
-# collection, cores otherwise idle). tiny: 2026-12-15. gpu on a CPU is the cpu figure scaled by
-# ResNet-50-at-224 over ResNet-18-at-84 FLOPs and 20/10 epochs: a guess.
-TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.22, "tiny": 0.004, "gpu": 9.2, "paper": 9.2}
+# Training seconds per (trial x network x split) for the whole schedule of a config, wall time
+# with Table 1's two one-thread runs at once. cpu (the frozen ImageNet trunks of issue 28): Table 1
+# of 636 grasps (600 valid; 7 networks x 5 folds on ~480 trials each, with the trunk cache, the
+# SVM, depth-geometry and reference rows) took 331 s wall (288 CPU-s) on 2 cores shared with the
+# test suite, 2026-12-24: 0.020 s, an upper bound. Most of it is the trunk cache, one pass per
+# trial, so the figure scales with the trials and less than linearly with networks and folds.
+# RETRAIN_FACTOR is the trained-trunk recipe's (the retraining side by side took 1.9 times the
+# Table 1 rate, 2026-12-23), not yet measured for frozen trunks. tiny: 2026-12-15. gpu on a CPU is
+# the old ResNet-18 cpu figure (0.22 s) scaled by ResNet-50-at-224 over ResNet-18-at-84 FLOPs
+# and 20/10 epochs: a guess.
+TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.020, "tiny": 0.004, "gpu": 9.2, "paper": 9.2}
 RETRAIN_FACTOR = 1.9
 # Table 2, per scheme and trial: the lift, hold and per-task station builds (the small study's
 # baseline: 101 worker-s / 36 trials), then per closure of a model (worker seconds, each rejected
@@ -116,16 +119,20 @@ def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bo
     """Seconds per stage on a machine like this one (None where no rate was measured)."""
     workers = max(1, min(workers, os.cpu_count() or 1))
     rate = None if cuda else TRAIN_S_PER_TRIAL_NETWORK.get(config_name)
-    train_fraction = 0.8  # Table 1 trains on ~80% of the trials (test_fraction 0.2)
+    splits = load_config(config_name).evaluate.splits
+    train_fraction = (splits - 1) / splits  # k-fold: each fold trains on the other k - 1 folds' objects
     heldout = len(resolve_object_ids(scale.heldout))
     trials2 = heldout * scale.trials_per_object
     attempts = min(EXPECTED_ATTEMPTS, scale.max_attempts)
     return {
         "collect": (scale.trials * COLLECT_S_PER_TRIAL
                     + -(-scale.trials // scale.shard_size) * COLLECT_S_PER_SHARD) / workers,
-        "table1": None if rate is None else rate * scale.trials * train_fraction * len(scale.networks) * 3,
+        "table1": None if rate is None else rate * scale.trials * train_fraction * len(scale.networks) * splits,
         "train": None if rate is None else rate * scale.trials * len(RETRAINED) * RETRAIN_FACTOR,
-        "table2": trials2 * (BASELINE_S_PER_TRIAL * 3 + attempts * SELECTION_S_PER_ATTEMPT * 2) / workers,
+        # every model under both probability rules; the plain sigmoid's closures per trial are taken
+        # to be the calibrated rule's (not measured apart)
+        "table2": trials2 * (BASELINE_S_PER_TRIAL * 3 + attempts * SELECTION_S_PER_ATTEMPT * len(RETRAINED)
+                             * len(PROBABILITY_RULES)) / workers,
         "figures": 60.0,
     }
 
@@ -217,8 +224,9 @@ def _run_study(options: StudyOptions, log) -> dict:
 
 
 def study_command(options: StudyOptions) -> str:
-    """The command line that runs this study again (the options that change its results)."""
-    words = ["drake-grasp study", f"--scale {options.scale.name}", f"--out {options.out}"]
+    """The command line that runs this study again (the options that change its results), run
+    from the study folder's parent: the folder by its name, not this machine's path to it."""
+    words = ["drake-grasp study", f"--scale {options.scale.name}", f"--out {Path(options.out).name}"]
     if options.train_config:
         words.append(f"--train-config {options.train_config}")
     words += [f"--set {override}" for override in options.train_overrides]
@@ -316,9 +324,11 @@ def _trials_given(metrics: dict) -> int:
 def _table2(folder: Path, models: Path, heldout: tuple, scale: StudyScale, options: StudyOptions) -> dict:
     plan = EvaluationPlan(object_ids=heldout, trials_per_object=scale.trials_per_object, seed=scale.seed,
                           scenario_yaml=options.scenario_yaml())
+    # Both probability rules (issue 28): whether a model that never lifts is the model or its calibration.
     result = run_table2([str(models / variant) for variant in RETRAINED], plan, folder, loader=CHECKPOINTS,
-                        threshold=scale.threshold, max_attempts=scale.max_attempts, device=options.device,
-                        workers=options.workers, progress=options.progress, backend=options.backend)
+                        probabilities=PROBABILITY_RULES, threshold=scale.threshold,
+                        max_attempts=scale.max_attempts, device=options.device, workers=options.workers,
+                        progress=options.progress, backend=options.backend)
     return {row["scheme"]: {"total_success": row["total_success"], "mean_attempts": row["mean_attempts"]}
             for row in result["rows"]}
 

@@ -40,25 +40,35 @@ class StudyScale:
 
 
 SCALES = {
-    # 3 grasps of each of the 106 training objects (one shard of 3 per object), the cpu training
-    # preset, and 3 trials of each held-out object with at most 25 closures. Table 2's trials per
+    # 8 grasps of each of the 106 training objects (two shards of 4 per object), the cpu training
+    # preset, and 3 trials of each held-out object with at most 25 closures. The grasps are sized
+    # by power (issue 28): on 636 grasps (600 valid) the camera-visible ceiling beat chance by 11.2
+    # points with a paired bootstrap standard error of 4.4, which needs about 727 valid test
+    # trials to be detected by the paired rule with 80% power (stats.trials_needed); at the 94%
+    # of grasps that were valid that is 771 grasps, rounded up to whole shards of every object:
+    # 848 (docs/decisions.md, "Statistics that can detect a camera row (issue 28)"). The earlier
+    # 318 could not detect it. Table 2's trials per
     # object were sized by power within issue 15's 45 minutes at the rates of 2026-12-15: 15
     # points would need 176 pairs (about 15 per object, an hour and a half of Table 2 alone), so
     # the small scale took the most that kept the study within 45 minutes then, 3 (36 pairs, 34
-    # points detectable; docs/decisions.md, "Table 2 statistics and honest verdicts"). At the
-    # rates measured 2026-12-23 (pipeline.py) it takes about 62 minutes (59 measured on a clean
-    # clone at 187fd08), and collection and training alone take 36-40: no Table 2 size meets 45
-    # minutes there (tests/test_study.py marks it).
+    # points detectable; docs/decisions.md, "Table 2 statistics and honest verdicts"). With 318
+    # grasps it took 59 minutes on a clean clone at 187fd08. At 848 grasps, with Table 2 running
+    # every model under both probability rules, the measured rates (pipeline.py) give about 92
+    # minutes on 2 cores, collection and Table 2 about 41 each: no Table 2 size meets issue 15's
+    # 45 minutes (tests/test_study.py marks it).
     "small": StudyScale(
-        name="small", trials=318, shard_size=3, train_config="cpu", trials_per_object=3, max_attempts=25,
-        summary=f"318 grasps (3 per training object), cpu training preset (ResNet-18, cameras at {FRONT_CROP_CPU} px, "
-                "GelSight at 48 px, 10 epochs), Table 2 with 3 trials per held-out object and at most 25 closures"),
-    # The paper's numbers: 9,269 grasps, its training recipe (the gpu preset: ResNet-50, 256/224 px,
-    # 20 epochs, from scratch because no ImageNet weights can be downloaded here), 10 trials per
-    # held-out object, at most 50 closures (the paper's longest trial took 45).
+        name="small", trials=848, shard_size=4, train_config="cpu", trials_per_object=3, max_attempts=25,
+        summary=f"848 grasps (8 per training object), cpu training preset (frozen ImageNet EfficientNet-Lite0 "
+                f"trunks, heads trained for a step budget, cameras at {FRONT_CROP_CPU} px, GelSight at 48 px), "
+                "Table 1 by 5-fold object-wise cross-validation, Table 2 with 3 trials per held-out object and at "
+                "most 25 closures"),
+    # The paper's numbers: 9,269 grasps, its training procedure (the gpu preset: the packaged
+    # ImageNet EfficientNet-Lite0 trunk fine-tuned at 256/224 px for 20 epochs; the paper's
+    # ResNet-50 ImageNet weights are in no installable package), 10 trials per held-out object, at
+    # most 50 closures (the paper's longest trial took 45).
     "paper": StudyScale(
         name="paper", trials=9269, shard_size=16, train_config="gpu", trials_per_object=10, max_attempts=50,
-        summary="9,269 grasps on the 106 training objects, the paper's training recipe (gpu preset), "
+        summary="9,269 grasps on the 106 training objects, the paper's training procedure (gpu preset), "
                 "Table 2 with 10 trials per held-out object and at most 50 closures"),
     # The whole pipeline in a few minutes, for tests and for checking an installation: 6 training
     # objects, the 32-pixel `tiny` training config, two networks, 2 held-out objects.
