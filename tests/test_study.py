@@ -263,9 +263,11 @@ def test_the_smoke_study_runs_end_to_end_resumes_and_refuses_stale_stages(tmp_pa
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
         assert f"figures/{name}.png" in text
     results = (out / "results.md").read_text()  # the README's Results section, from the same numbers
-    for row in table1["rows"]:
-        assert f"| {row['method']} | {report.PAPER_TABLE1[row['key']][0]:.1f}" in results
-        assert f"{100 * row['mean']:.1f} +- {100 * row['stderr']:.1f} |" in results
+    for row in table1["rows"]:  # pooled accuracy with its object-bootstrap interval (issue 28)
+        paper = report.PAPER_TABLE1.get(row["key"])
+        low, high = row["interval_95"]
+        assert f"| {row['method']} | {f'{paper[0]:.1f} +- {paper[1]:.1f}' if paper else '-'} | " \
+               f"{100 * row['accuracy']:.1f} [{100 * low:.1f}, {100 * high:.1f}] |" in results
     assert "--scale smoke" in results and "Not run for this study: `python studies/learning_curves.py" in results
     capsys.readouterr()
     # What the smoke study decides is pinned: a change of code that claims to change no result
