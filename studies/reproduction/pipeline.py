@@ -63,12 +63,14 @@ COLLECT_S_PER_SHARD = 0.75
 # SVM, depth-geometry and reference rows) took 331 s wall (288 CPU-s) on 2 cores shared with the
 # test suite, 2026-12-24: 0.020 s, an upper bound. Most of it is the trunk cache, one pass per
 # trial, so the figure scales with the trials and less than linearly with networks and folds.
-# RETRAIN_FACTOR is the trained-trunk recipe's (the retraining side by side took 1.9 times the
-# Table 1 rate, 2026-12-23), not yet measured for frozen trunks. tiny: 2026-12-15. gpu on a CPU is
+# The retraining (vision and tactile + vision on every trial of those 636 grasps, side by side,
+# `drake-grasp train --all-objects`, trunk caches included) took 27.7 s on 2 otherwise idle
+# cores: 1.1 times the Table 1 rate (RETRAIN_FACTOR; the trained-trunk recipe's was 1.9,
+# 2026-12-23). tiny: 2026-12-15. gpu on a CPU is
 # the old ResNet-18 cpu figure (0.22 s) scaled by ResNet-50-at-224 over ResNet-18-at-84 FLOPs
 # and 20/10 epochs: a guess.
 TRAIN_S_PER_TRIAL_NETWORK = {"cpu": 0.020, "tiny": 0.004, "gpu": 9.2, "paper": 9.2}
-RETRAIN_FACTOR = 1.9
+RETRAIN_FACTOR = 1.1
 # Table 2, per scheme and trial: the lift, hold and per-task station builds (the small study's
 # baseline: 101 worker-s / 36 trials), then per closure of a model (worker seconds, each rejected
 # closure re-imaging the scene: 2.13 vision, 2.22 tactile + vision), and the closures per trial of
