@@ -113,6 +113,16 @@ def calibrate(logits, labels) -> dict:
     return fitted
 
 
+def calibration_record(logits, labels) -> dict:
+    """`calibrate`'s record for held-out `logits` and `labels`, with their calibration error
+    before (the plain sigmoid) and after (sigmoid(logit / T))."""
+    logits, labels = np.asarray(logits), np.asarray(labels)
+    fitted = calibrate(logits, labels)
+    fitted["calibration_error_before"] = calibration_error(probabilities(logits), labels)
+    fitted["calibration_error_after"] = calibration_error(probabilities(logits, fitted["temperature"]), labels)
+    return fitted
+
+
 def _bins(probs: np.ndarray, bins: int) -> np.ndarray:
     return np.minimum((probs * bins).astype(int), bins - 1)  # probability 1.0 falls in the last bin
 

@@ -26,7 +26,7 @@ from torch import nn
 
 from drake_grasp import modalities, storage
 from drake_grasp.dataset import Dataset
-from training.calibration import calibrate, calibration_error, probabilities
+from training.calibration import calibration_record
 from training.evaluate import summarise
 from training.models import VARIANTS, GraspNet
 from training.tensorboard_log import RunLog
@@ -176,11 +176,7 @@ def train_frozen(*, data_dir, variant, out_dir, config, train_trials, test_trial
     metrics["train_seconds"] = time.perf_counter() - start
     metrics["train_accuracy"] = float(np.mean((logits_of(model, fit) >= 0) == (fit.labels.numpy() >= 0.5)))
     if held_out is not None:
-        logits, labels = logits_of(model, held_out), held_out.labels.numpy()
-        calibration.update(calibrate(logits, labels))
-        calibration["calibration_error_before"] = calibration_error(probabilities(logits), labels)
-        calibration["calibration_error_after"] = calibration_error(probabilities(logits, calibration["temperature"]),
-                                                                   labels)
+        calibration.update(calibration_record(logits_of(model, held_out), held_out.labels.numpy()))
     metrics["calibration"] = {key: value for key, value in calibration.items() if key != "trial_indices"}
     metrics["temperature"] = temperature = calibration["temperature"]
     if test_trials is not None and len(test_trials):

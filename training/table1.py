@@ -338,7 +338,11 @@ def untrainable(store: Dataset, networks) -> dict:
     return {variant: names for variant, names in missing.items() if names}
 
 
-def _interval(row: dict) -> str:
+def accuracy_text(row: dict) -> str:
+    """'71.2 [64.0, 78.1]': the pooled accuracy with its 95% interval; 'mean +- se' over the splits
+    for a table written before issue 28, which has no interval."""
+    if "interval_95" not in row:
+        return f"{100 * row['mean']:.1f} +- {100 * row['stderr']:.1f}"
     low, high = row["interval_95"]
     return f"{100 * row['accuracy']:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
 
@@ -365,7 +369,7 @@ def markdown(result: dict) -> str:
     rows = result["rows"] + result.get("reference_rows", [])
     for row in rows:
         name = f"*Reference:* {row['method']}" if row.get("reference") else row["method"]
-        lines.append(f"| {name} | {_interval(row)} | {100 * row['mean']:.1f} +- {100 * row['stderr']:.1f} | "
+        lines.append(f"| {name} | {accuracy_text(row)} | {100 * row['mean']:.1f} +- {100 * row['stderr']:.1f} | "
                      f"{train_accuracy_text(row)} |")
     if result.get("reference_rows"):
         lines += ["", result["reference_note"]]

@@ -59,7 +59,7 @@ from drake_grasp.dataset.reader import require_same_sensors
 from drake_grasp.locking import output_lock
 from training import checkpoint as checkpoint_file
 from training.cache import build_cache
-from training.calibration import calibrate, calibration_error, probabilities
+from training.calibration import calibration_record
 from training.config import Config
 from training.dataset import GraspDataset, make_loader, valid_trials
 from training.evaluate import autocast, evaluate_trials, to_device
@@ -370,11 +370,7 @@ def fit_calibration(model, variant, data_dir, trials, config, device, cache=None
     """The temperature of `model` on `trials` (training/calibration.py calibrate: T = 1 and a
     "note" where those trials cannot tell it), and their calibration error before and after."""
     result = evaluate_trials(model, variant, data_dir, trials, config, device, cache)
-    logits, labels = np.asarray(result["logits"]), np.asarray(result["labels"])
-    fitted = calibrate(logits, labels)
-    fitted["calibration_error_before"] = calibration_error(probabilities(logits), labels)
-    fitted["calibration_error_after"] = calibration_error(probabilities(logits, fitted["temperature"]), labels)
-    return fitted
+    return calibration_record(result["logits"], result["labels"])
 
 
 def run_epoch(model, batches, optimizer, train_config, device, *, first_step: int, total_steps: int,

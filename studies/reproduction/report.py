@@ -23,7 +23,13 @@ from drake_grasp.stats import (
     detectable_difference,
 )
 from training.config import FRONT_CROP_CPU
-from training.table1 import calibration_markdown, comparisons_markdown, split_description, train_accuracy_text
+from training.table1 import (
+    accuracy_text,
+    calibration_markdown,
+    comparisons_markdown,
+    split_description,
+    train_accuracy_text,
+)
 
 # Calandra et al. 2017, Table 1 (test accuracy %, mean +- standard error over 3 splits).
 PAPER_TABLE1 = {"tactile_vision": (77.8, 0.3), "vision": (68.8, 1.0), "vision_pose": (68.8, 1.3),
@@ -45,14 +51,6 @@ def _pct(value, digits=1) -> str:
     return "n/a" if value is None else f"{100 * value:.{digits}f}"
 
 
-def _table1_accuracy(row: dict) -> str:
-    """Pooled accuracy with its 95% interval, or mean +- se for a table written before issue 28."""
-    if "interval_95" in row:
-        low, high = row["interval_95"]
-        return f"{100 * row['accuracy']:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
-    return f"{100 * row['mean']:.1f} +- {100 * row['stderr']:.1f}"
-
-
 def table1_section(table1: dict) -> list:
     lines = ["## Table 1: grasp-outcome prediction on held-out objects", "",
              f"Test accuracy (%) over {split_description(table1)}: over the pooled test trials with its 95% interval "
@@ -65,12 +63,12 @@ def table1_section(table1: dict) -> list:
         paper = PAPER_TABLE1.get(row["key"])
         paper_text = f"{paper[0]:.1f} +- {paper[1]:.1f}" if paper else "-"
         splits = ", ".join(f"{100 * a:.1f}" for a in row["accuracy_per_split"])
-        lines.append(f"| {row['method']} | {paper_text} | {_table1_accuracy(row)} | {splits} | "
+        lines.append(f"| {row['method']} | {paper_text} | {accuracy_text(row)} | {splits} | "
                      f"{train_accuracy_text(row)} |")
     reference = table1.get("reference_rows", [])
     for row in reference:  # vision's ceiling (training/ceiling.py): simulator truth, no paper value
         splits = ", ".join(f"{100 * a:.1f}" for a in row["accuracy_per_split"])
-        lines.append(f"| *Reference, not a sensor:* {row['method']} | - | {_table1_accuracy(row)} | {splits} | "
+        lines.append(f"| *Reference, not a sensor:* {row['method']} | - | {accuracy_text(row)} | {splits} | "
                      f"{train_accuracy_text(row)} |")
     if reference:
         lines += ["", "The reference rows read the simulator's truth, not an image (a random forest on the gripper's "
