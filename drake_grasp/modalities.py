@@ -15,7 +15,7 @@ Kinds:
 
 Adding a sensor: add its camera (or GelSight pad) to the scenario (`Scenario.cameras`,
 `Scenario.gelsights`) and one `Modality` here (or `register` it before the world is built); a
-model variant that lists the new name then reads it (training/models.py VARIANTS). This module
+model variant that lists the new name then reads it (drake_grasp/variants.py NETWORKS). This module
 imports nothing from pydrake or torch: the dataset and training packages read it.
 """
 

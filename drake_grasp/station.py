@@ -61,7 +61,6 @@ from pydrake.visualization import AddDefaultVisualization
 from drake_grasp import paths, rig
 from drake_grasp.gelsight.adapter import GelSightSensor
 from drake_grasp.gelsight.pad import PadSpec
-from drake_grasp.gelsight.tactile_geometry import object_smooth_descriptions
 from drake_grasp.gelsight.texture import SurfaceTexture
 from drake_grasp.kinect_depth import KinectDepthNoise, noise_system_name
 from drake_grasp.kinect_noise import DEFAULT_SURFACE
@@ -130,7 +129,7 @@ def _add_object(plant, parser, scenario: Scenario):
         (instance,) = parser.AddModels(str(model.sdf_path))
         body = plant.GetBodyByName(model.body_name, instance)
         texture = model.texture
-        smooth = object_smooth_descriptions(plant, body, model.info)
+        smooth = model.smooth_descriptions(plant, body)
         surface = nir_surface(model.info.material_sample)
     elif cfg.file:
         texture = None
@@ -239,19 +238,9 @@ def _filter_arm_self_collisions(plant, scene_graph, sawyer, wsg):
             arm_set, plant.CollectRegisteredGeometries(fingers)))
 
 
-def build_station(scenario: Scenario | None = None, *, meshcat=None) -> Station:
-    """The rig as one diagram; with `meshcat`, also drawn there (illustration and contacts)."""
-    scenario = (scenario or Scenario()).validate()
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
-    parser = Parser(plant)
-    parser.package_map().AddPackageXml(str(paths.PACKAGE_XML))
-    _load_directives(parser, scenario)
-    sawyer = plant.GetModelInstanceByName("sawyer")
-    wsg = plant.GetModelInstanceByName("wsg")
-    object_instance, object_body, texture, smooth, surface = _add_object(plant, parser, scenario)
-
-    # Joint-level PD inside the plant (implicit in SAP, so stiff gains stay stable at 2 ms).
+def _set_arm_gains(plant, scenario: Scenario, sawyer, wsg):
+    """The arm's joint-level PD inside the plant (implicit in SAP, so stiff gains stay stable at
+    2 ms) and, where the scenario says so, the arm's and gripper's gravity off. Before Finalize."""
     # By name: GetJointActuatorIndices() is empty before Finalize().
     for index in range(7):
         plant.GetJointActuatorByName(f"right_j{index}", sawyer).set_controller_gains(
@@ -259,20 +248,20 @@ def build_station(scenario: Scenario | None = None, *, meshcat=None) -> Station:
     if scenario.compensate_arm_gravity:
         plant.set_gravity_enabled(sawyer, False)
         plant.set_gravity_enabled(wsg, False)
-    plant.Finalize()
-    _filter_arm_self_collisions(plant, scene_graph, sawyer, wsg)
-    plant.SetDefaultPositions(sawyer, REST_POSITIONS)
-    plant.SetDefaultPositions(wsg, [-0.5 * WSG_OPEN_GAP_M, 0.5 * WSG_OPEN_GAP_M])
 
-    # The arm: position command -> desired state (q, qdot) for the plant's implicit PD.
+
+def _add_arm_command(builder, plant, scenario: Scenario, sawyer):
+    """The arm: position command -> desired state (q, qdot) for the plant's implicit PD."""
     arm_command = builder.AddNamedSystem("sawyer.command", StateInterpolatorWithDiscreteDerivative(
         7, scenario.plant_config.time_step, suppress_initial_transient=True))
     builder.Connect(arm_command.get_output_port(), plant.get_desired_state_input_port(sawyer))
     builder.ExportInput(arm_command.get_input_port(), "sawyer.position")
     builder.ExportOutput(plant.get_state_output_port(sawyer), "sawyer.state_estimated")
+    return arm_command
 
-    # The gripper: Drake's WSG position controller with a force limit.
-    wsg_cfg = scenario.wsg
+
+def _add_gripper_control(builder, plant, wsg_cfg, wsg):
+    """The gripper: Drake's WSG position controller with a force limit, and its measured state."""
     wsg_controller = builder.AddNamedSystem("wsg.controller", SchunkWsgPositionController(
         kp_command=wsg_cfg.kp_command, kd_command=wsg_cfg.kd_command, kp_constraint=wsg_cfg.kp_constraint,
         kd_constraint=wsg_cfg.kd_constraint, default_force_limit=wsg_cfg.default_force_n))
@@ -285,14 +274,37 @@ def build_station(scenario: Scenario | None = None, *, meshcat=None) -> Station:
     builder.ExportOutput(wsg_state.get_output_port(), "wsg.state_measured")
     builder.ExportOutput(wsg_controller.get_grip_force_output_port(), "wsg.force_measured")
 
-    _add_gelsights(builder, plant, scene_graph, scenario, wsg, object_body, texture, smooth)
-    # Render labels are body indices (MultibodyPlant's default perception label).
-    _add_cameras(builder, plant, scene_graph, scenario, {int(object_body.index()): surface})
 
+def _export_plant_outputs(builder, plant, scene_graph):
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
     builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+
+
+def build_station(scenario: Scenario | None = None, *, meshcat=None) -> Station:
+    """The rig as one diagram; with `meshcat`, also drawn there (illustration and contacts)."""
+    scenario = (scenario or Scenario()).validate()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(paths.PACKAGE_XML))
+    _load_directives(parser, scenario)
+    sawyer = plant.GetModelInstanceByName("sawyer")
+    wsg = plant.GetModelInstanceByName("wsg")
+    object_instance, object_body, texture, smooth, surface = _add_object(plant, parser, scenario)
+    _set_arm_gains(plant, scenario, sawyer, wsg)
+    plant.Finalize()
+    _filter_arm_self_collisions(plant, scene_graph, sawyer, wsg)
+    plant.SetDefaultPositions(sawyer, REST_POSITIONS)
+    plant.SetDefaultPositions(wsg, [-0.5 * WSG_OPEN_GAP_M, 0.5 * WSG_OPEN_GAP_M])
+
+    arm_command = _add_arm_command(builder, plant, scenario, sawyer)
+    _add_gripper_control(builder, plant, scenario.wsg, wsg)
+    _add_gelsights(builder, plant, scene_graph, scenario, wsg, object_body, texture, smooth)
+    # Render labels are body indices (MultibodyPlant's default perception label).
+    _add_cameras(builder, plant, scene_graph, scenario, {int(object_body.index()): surface})
+    _export_plant_outputs(builder, plant, scene_graph)
     if meshcat is not None:
         AddDefaultVisualization(builder, meshcat)
     diagram = builder.Build()

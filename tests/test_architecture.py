@@ -3,7 +3,7 @@
 Layers, lowest first (drake_grasp/__init__.py explains them):
 
 (a) core, pydrake-free: drake_grasp/__init__, paths, rig, camera_view, dataset/*, pool, modalities, storage, locking,
-    stats
+    stats, variants
 (b) training/*                                   may import (a)
 (c) the simulation: every other drake_grasp module except commands and cli
                                                  may import (a); never training or studies
@@ -13,11 +13,17 @@ Layers, lowest first (drake_grasp/__init__.py explains them):
 Every import of every module counts, including those inside functions: a function-level import
 is a dependency all the same. Imports of third-party packages are not constrained here, except
 that (a) and (b) import no pydrake (checked in the source and, transitively, in a fresh process).
+
+Within drake_grasp the imports also form no cycle, at each level of packages: among its top-level
+modules and subpackages (each subpackage one unit, e.g. drake_grasp.objects), and among the
+modules and subpackages inside each subpackage (e.g. objects.library and objects.user). A cycle
+means neither side can be read, tested or changed without the other.
 """
 
 import ast
 import subprocess
 import sys
+from collections import defaultdict
 from pathlib import Path
 
 import pytest
@@ -26,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("drake_grasp", "training", "studies")
 CORE = {"drake_grasp", "drake_grasp.paths", "drake_grasp.rig", "drake_grasp.camera_view", "drake_grasp.pool",
         "drake_grasp.modalities", "drake_grasp.sensor_models", "drake_grasp.storage", "drake_grasp.locking",
-        "drake_grasp.stats"}
+        "drake_grasp.stats", "drake_grasp.variants"}
 CORE_PACKAGES = ("drake_grasp.dataset",)  # and everything in them
 ALLOWED = {"a": {"a"}, "b": {"a", "b"}, "c": {"a", "c"}, "d": {"a", "b", "c", "d"}, "e": {"a", "b", "c", "d", "e"}}
 NAMES = {"a": "(a) core", "b": "(b) training", "c": "(c) simulation", "d": "(d) studies", "e": "(e) commands"}
@@ -145,3 +151,112 @@ def test_commands_live_in_the_commands_package(package):
         return any(isinstance(node, ast.FunctionDef) and node.name == "register" for node in body)
 
     assert [module for module, path in modules.items() if registers(path)] == []
+
+
+# ---- no import cycles inside drake_grasp ------------------------------------------------------
+
+def import_edges(sources: dict, known: set) -> list:
+    """(module, line, target) for every import, anywhere in a module of `sources` {dotted name:
+    source}, of another module of drake_grasp."""
+    return sorted({(module, line, target) for module, source in sources.items()
+                   for line, target in imported_modules(module, source, known)
+                   if target in known and target.split(".")[0] == "drake_grasp" and target != module})
+
+
+def unit_in(package: str, module: str) -> str | None:
+    """The unit of `package` that holds `module`: the package itself (its __init__), or the child
+    module or subpackage `module` is or lies in; None outside `package`."""
+    if module == package:
+        return package
+    if not module.startswith(package + "."):
+        return None
+    return f"{package}.{module[len(package) + 1:].split('.')[0]}"
+
+
+def import_cycles(package: str, edges) -> list:
+    """The import cycles among `package`'s units: each a sorted list of units that all reach one
+    another (a strongly connected component of two or more), with the imports that join them."""
+    graph, why = defaultdict(set), defaultdict(list)
+    for module, line, target in edges:
+        a, b = unit_in(package, module), unit_in(package, target)
+        if a is not None and b is not None and a != b:
+            graph[a].add(b)
+            why[a, b].append(f"{module} line {line} imports {target}")
+    found = []
+    for component in _strongly_connected(graph):
+        if len(component) > 1:
+            members = sorted(component)
+            found.append((members, [f"{a} -> {b}: {reason}" for a in members for b in members
+                                    for reason in why.get((a, b), [])]))
+    return sorted(found)
+
+
+def _strongly_connected(graph) -> list:
+    """Tarjan's strongly connected components of {node: set of successors}."""
+    index, low, stack, on_stack, components = {}, {}, [], set(), []
+
+    def visit(node):
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for successor in sorted(graph.get(node, ())):
+            if successor not in index:
+                visit(successor)
+                low[node] = min(low[node], low[successor])
+            elif successor in on_stack:
+                low[node] = min(low[node], index[successor])
+        if low[node] == index[node]:
+            component = set()
+            while node not in component:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.add(member)
+            components.append(component)
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return components
+
+
+def drake_grasp_packages(modules) -> list:
+    """drake_grasp and every subpackage of it, at any depth."""
+    return sorted(m for m, path in modules.items() if m.split(".")[0] == "drake_grasp" and path.name == "__init__.py")
+
+
+def test_the_cycle_checker_finds_cycles_through_function_level_imports():
+    known = {"drake_grasp", "drake_grasp.station", "drake_grasp.scenario", "drake_grasp.objects",
+             "drake_grasp.objects.check", "drake_grasp.objects.library", "drake_grasp.objects.user"}
+    sources = {
+        "drake_grasp.station": "def add():\n    from drake_grasp.objects import library\n",
+        "drake_grasp.objects.check": "from drake_grasp.station import build_station\n",
+        "drake_grasp.objects.library": "from drake_grasp.objects.user import user_info\nimport drake_grasp.scenario\n",
+        "drake_grasp.objects.user": "def add():\n    from drake_grasp.objects.library import build_model\n",
+    }
+    edges = import_edges(sources, known)
+    assert import_cycles("drake_grasp", edges) == [(
+        ["drake_grasp.objects", "drake_grasp.station"],
+        ["drake_grasp.objects -> drake_grasp.station: drake_grasp.objects.check line 1 imports drake_grasp.station",
+         "drake_grasp.station -> drake_grasp.objects: drake_grasp.station line 2 imports drake_grasp.objects.library"])]
+    assert import_cycles("drake_grasp.objects", edges) == [(
+        ["drake_grasp.objects.library", "drake_grasp.objects.user"],
+        ["drake_grasp.objects.library -> drake_grasp.objects.user: drake_grasp.objects.library line 1 imports "
+         "drake_grasp.objects.user",
+         "drake_grasp.objects.user -> drake_grasp.objects.library: drake_grasp.objects.user line 2 imports "
+         "drake_grasp.objects.library"])]
+    del sources["drake_grasp.objects.check"], sources["drake_grasp.objects.user"]
+    edges = import_edges(sources, known)
+    assert import_cycles("drake_grasp", edges) == import_cycles("drake_grasp.objects", edges) == []
+
+
+def test_drake_grasp_has_no_import_cycles():
+    """Between its top-level modules and subpackages, and between the modules of each subpackage."""
+    modules = project_modules()
+    known = set(modules)
+    edges = import_edges({m: path.read_text() for m, path in modules.items() if m.split(".")[0] == "drake_grasp"},
+                         known)
+    packages = drake_grasp_packages(modules)
+    assert {"drake_grasp", "drake_grasp.objects", "drake_grasp.gelsight"} <= set(packages)
+    bad = [f"in {package}: {' <-> '.join(members)}\n    " + "\n    ".join(reasons)
+           for package in packages for members, reasons in import_cycles(package, edges)]
+    assert not bad, "import cycles (tests/test_architecture.py):\n" + "\n".join(bad)

@@ -7,8 +7,8 @@ point contact, about which they kept rattling).
 
 import pytest
 
+from drake_grasp.object_checks.rest import check_rest
 from drake_grasp.objects import catalog
-from drake_grasp.objects.check import check_rest
 
 
 def _first(predicate):
@@ -36,7 +36,7 @@ def test_objects_come_to_rest_on_the_station_table(name):
 
 
 def test_contact_sheet_tile_shows_the_object():
-    from drake_grasp.objects.sheet import TILE_PX, render_object
+    from drake_grasp.object_checks.sheet import TILE_PX, render_object
 
     tile = render_object(_first(RIGID["mug"]))
     assert tile.shape == (TILE_PX[1], TILE_PX[0], 3)

@@ -10,7 +10,7 @@ from studies.reproduction import readme, summary
 def _table1(correct: dict, objects, train_accuracy=None) -> dict:
     """A Table 1 result from rows' 0/1 correctness on the same test trials, with the comparisons
     training/table1.py draws (the paired bootstrap over `objects`)."""
-    from training.table1 import paired_comparisons
+    from training.table1_results import paired_comparisons
 
     labels = np.ones(len(objects), int)
     names = {"tactile": "Tactile (both)", "vision": "Vision only", "depth": "Depth",

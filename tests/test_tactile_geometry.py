@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
-from drake_grasp.gelsight import probe as probe_module
 from drake_grasp.gelsight.optics import OpticsConfig
 from drake_grasp.gelsight.probe import ProbeSpec, build_probe_scene
-from drake_grasp.gelsight.tactile_geometry import object_smooth_descriptions, ray_entry
+from drake_grasp.gelsight.tactile_geometry import ray_entry
 from drake_grasp.gelsight.texture import SurfaceTexture
-from drake_grasp.objects import catalog, load_object_model
+from drake_grasp.objects import ObjectModel, catalog, load_object_model
 from drake_grasp.objects.geometry import Primitive
 from drake_grasp.objects.shapes import FAMILIES
 
@@ -82,15 +81,16 @@ def _rigid(family, **want):
     pytest.skip(f"no rigid {family} in the catalog")
 
 
-def _press(object_id, depth_m, rotation, monkeypatch=None):
+def _press(object_id, depth_m, rotation, faceted=False):
     """A frame of the catalog object pressed depth_m (its smooth surface, at the pose) into the
-    gel with the side `rotation` turns towards it; monkeypatch: read the collision facets."""
+    gel with the side `rotation` turns towards it; faceted: the gel reads the collision facets."""
     model = load_object_model(object_id)
-    if monkeypatch is not None:
-        monkeypatch.setattr(probe_module, "object_smooth_descriptions", lambda *args: {})
-    scene = build_probe_scene(probe=ProbeSpec("object", texture=SurfaceTexture(), object_model=model),
-                              optics=OpticsConfig().with_resolution(*RESOLUTION))
-    (prim,) = object_smooth_descriptions(scene.plant, scene.probe_body, model.info).values()
+    with pytest.MonkeyPatch.context() as patch:
+        if faceted:  # the scene's gel gets no smooth descriptions
+            patch.setattr(ObjectModel, "smooth_descriptions", lambda *args: {})
+        scene = build_probe_scene(probe=ProbeSpec("object", texture=SurfaceTexture(), object_model=model),
+                                  optics=OpticsConfig().with_resolution(*RESOLUTION))
+    (prim,) = model.smooth_descriptions(scene.plant, scene.probe_body).values()
     r = prim.dims[0]
     centre_S = np.array([0.0, 0.0, r - depth_m])
     X_SO = RigidTransform(rotation, centre_S - rotation.matrix() @ prim.X[:3, 3])
@@ -143,10 +143,10 @@ def test_smooth_imprint_matches_the_analytic_contact(case):
 
 
 @pytest.mark.parametrize("case", list(CASES))
-def test_faceted_imprint_fails_the_same_checks(case, monkeypatch):
+def test_faceted_imprint_fails_the_same_checks(case):
     """Today's reading of the collision facets: the measure above does see its ridges."""
     family, want, rotation = CASES[case]
     info = _rigid(family, **want)
-    frame, pixel, r = _press(info.id, 0.0008, rotation, monkeypatch)
+    frame, pixel, r = _press(info.id, 0.0008, rotation, faceted=True)
     ratio, ridges, _ = _measures(frame, pixel, r, case)
     assert ridges > 1.0

@@ -112,7 +112,7 @@ def _add(args) -> int:
 
 
 def _sheet(args) -> int:
-    from drake_grasp.objects.sheet import contact_sheet, write_png
+    from drake_grasp.object_checks.sheet import contact_sheet, write_png
 
     objects = _selected(args)
     sheet = contact_sheet(objects, columns=args.columns,
@@ -123,7 +123,7 @@ def _sheet(args) -> int:
 
 
 def _check(args) -> int:
-    from drake_grasp.objects.check import PENETRATION_TOLERANCE_M, check_rest
+    from drake_grasp.object_checks.rest import PENETRATION_TOLERANCE_M, check_rest
     from drake_grasp.scenario import load_scenario
 
     scenario = load_scenario(args.scenario) if args.scenario else None
@@ -154,8 +154,8 @@ def _check(args) -> int:
 
 
 def _grasps(args) -> int:
+    from drake_grasp.object_checks.grasps import run_trials, success_table
     from drake_grasp.objects import list_objects
-    from drake_grasp.objects.grasps import run_trials, success_table
 
     ids = args.ids or [o.id for o in list_objects("train")]
     out = open(args.out, "w") if args.out else None

@@ -255,25 +255,3 @@ class TactileGeometry:
         c0, c1 = np.searchsorted(self._x, [lo[0], hi[0]])
         r0, r1 = np.searchsorted(self._y, [lo[1], hi[1]])
         return int(r0), int(min(r1, h)), int(c0), int(min(c1, w))
-
-
-def smooth_descriptions(plant, body, geometry) -> dict:
-    """{GeometryId: Primitive} of a catalog object's body: piece k of `geometry` (ShapeGeometry)
-    is the body's k-th collision geometry (sdf.write_model writes them in that order; the count
-    is checked). Pieces without a smooth description are left out."""
-    ids = plant.GetCollisionGeometriesForBody(body)
-    if len(ids) != len(geometry.pieces):
-        raise ValueError(f"{len(ids)} collision geometries for {len(geometry.pieces)} pieces")
-    return {geometry_id: piece.primitive for geometry_id, piece in zip(ids, geometry.pieces)
-            if piece.primitive is not None and piece.primitive.kind in SMOOTH_KINDS}
-
-
-def object_smooth_descriptions(plant, body, info) -> dict:
-    """smooth_descriptions() of a rigid catalog object (objects.ObjectInfo); {} for compliant and
-    user objects, whose gels keep Drake's contact surface."""
-    if info.split == "user" or info.material_sample.compliant:
-        return {}
-    from drake_grasp.objects.library import geometry_for
-
-    geometry, _ = geometry_for(info)
-    return smooth_descriptions(plant, body, geometry)

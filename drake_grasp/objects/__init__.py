@@ -7,8 +7,12 @@
 Modules: materials (material properties, which are coupled and which drawn independently, and
 their sources), shapes (families as convex pieces), meshing (contact refinement, mass properties,
 resting pose), catalog (the 106 + 12 objects, the property coupling and its measure), sdf (model
-files), library (ids -> cached models), user (registered meshes), check (rest test on the table),
-sheet (contact sheet).
+files), user (registered meshes: the registry, their info and geometry), library (ids -> cached
+models), registration (adding a user's mesh), smooth (the smooth shapes the gel reads, by the
+plant's geometry ids).
+
+The package needs no station: the station loads objects. What tries objects in the station (the
+rest check, scripted grasps, the contact sheet) is drake_grasp.object_checks, above it.
 """
 
 from drake_grasp.objects.catalog import (
@@ -32,8 +36,8 @@ from drake_grasp.objects.library import (
                                          user_objects,
 )
 from drake_grasp.objects.materials import MATERIALS, MaterialSample
+from drake_grasp.objects.registration import add_user_object
 from drake_grasp.objects.shapes import FAMILIES
-from drake_grasp.objects.user import add_user_object
 
 __all__ = [
     "BODY_NAME", "DEFAULT_SEED", "FAMILIES", "GRIPPER_OPENING_M", "HELDOUT", "MATERIALS", "N_HELDOUT",

@@ -34,6 +34,18 @@ class ObjectModel:
     texture: SurfaceTexture
     info: ObjectInfo
 
+    def smooth_descriptions(self, plant, body) -> dict:
+        """{GeometryId: Primitive} of the smooth pieces of this model's `body` in `plant`
+        (smooth.py); {} for compliant and user objects, whose gels keep Drake's contact surface."""
+        if self.info.split == "user" or self.info.material_sample.compliant:
+            return {}
+        from drake_grasp.objects.smooth import (
+            smooth_descriptions,  # here: it loads pydrake, which listing objects never needs
+        )
+
+        geometry, _ = geometry_for(self.info)
+        return smooth_descriptions(plant, body, geometry)
+
 
 def user_objects() -> list:
     return [user_info(object_id, entry) for object_id, entry in sorted(load_registry().items())]

@@ -329,6 +329,40 @@ def _follow(finish: float, noise: float, coupling: float) -> float:
     return _NORMAL.cdf(coupling * z + math.sqrt(1.0 - coupling * coupling) * noise)
 
 
+def _metal_grade(mat: Material, grade: float, gloss_finish: float, rng: np.random.Generator):
+    """(alloy name, wall grade, density, rgb) of a metal: `grade` picks one of its alloys."""
+    alloy = mat.alloys[int(grade * len(mat.alloys)) % len(mat.alloys)]
+    # Brushed (matte) metal reads a little darker than polished.
+    rgb = tuple(float(np.clip(c * (1.0 - 0.12 * gloss_finish), 0, 1)) for c in alloy.rgb)
+    # Alloys are discrete: the grade number only picked one, so redraw it for the wall.
+    return alloy.name, float(rng.uniform()), alloy.density_kg_m3, rgb
+
+
+def _graded_colour(mat: Material, grade: float, rng: np.random.Generator):
+    """(density, rgb) of a non-metal: the density follows `grade`, the colour is drawn from the
+    palette (its value falling with the grade where the material says so)."""
+    density = _lerp(mat.density_kg_m3, grade)
+    (h_lo, h_hi), (s_lo, s_hi), (v_lo, v_hi) = mat.palette[int(rng.integers(len(mat.palette)))]
+    hue = rng.uniform(h_lo, h_hi)
+    sat = rng.uniform(s_lo, s_hi)
+    if mat.value_falls_with_grade:
+        val = _lerp((v_hi, v_lo), grade) * rng.uniform(0.92, 1.0)
+    else:
+        val = rng.uniform(v_lo, v_hi)
+    return density, _hsv_to_rgb(hue, sat, val)
+
+
+def _hydroelastic_modulus_pa(mat: Material, grade: float, density: float) -> float | None:
+    """A compliant material's modulus (None for a rigid one)."""
+    if not mat.compliant:
+        return None
+    # Log-interpolated: moduli span decades. Foam follows Gibson-Ashby in density directly.
+    lo, hi = mat.youngs_modulus_pa
+    if mat.name == "foam":
+        return FOAM_SOLID_MODULUS_PA * (density / FOAM_SOLID_DENSITY_KG_M3) ** 2
+    return float(np.exp(_lerp((np.log(lo), np.log(hi)), grade)))
+
+
 def sample_material(name: str, rng: np.random.Generator, *, texture_seed: int,
                     property_rng: np.random.Generator, coupling: float) -> MaterialSample:
     """Draws one object's properties (see the module docstring for the couplings).
@@ -347,30 +381,9 @@ def sample_material(name: str, rng: np.random.Generator, *, texture_seed: int,
     gloss_finish = _follow(finish, gloss_noise, coupling)
     grade_name = ""
     if mat.alloys:
-        alloy = mat.alloys[int(grade * len(mat.alloys)) % len(mat.alloys)]
-        grade_name, density, rgb = alloy.name, alloy.density_kg_m3, alloy.rgb
-        # Brushed (matte) metal reads a little darker than polished.
-        rgb = tuple(float(np.clip(c * (1.0 - 0.12 * gloss_finish), 0, 1)) for c in rgb)
-        # Alloys are discrete: the grade number only picked one, so redraw it for the wall.
-        grade = float(rng.uniform())
+        grade_name, grade, density, rgb = _metal_grade(mat, grade, gloss_finish, rng)
     else:
-        density = _lerp(mat.density_kg_m3, grade)
-        (h_lo, h_hi), (s_lo, s_hi), (v_lo, v_hi) = mat.palette[int(rng.integers(len(mat.palette)))]
-        hue = rng.uniform(h_lo, h_hi)
-        sat = rng.uniform(s_lo, s_hi)
-        if mat.value_falls_with_grade:
-            val = _lerp((v_hi, v_lo), grade) * rng.uniform(0.92, 1.0)
-        else:
-            val = rng.uniform(v_lo, v_hi)
-        rgb = _hsv_to_rgb(hue, sat, val)
-    modulus = None
-    if mat.compliant:
-        # Log-interpolated: moduli span decades. Foam follows Gibson-Ashby in density directly.
-        lo, hi = mat.youngs_modulus_pa
-        if mat.name == "foam":
-            modulus = FOAM_SOLID_MODULUS_PA * (density / FOAM_SOLID_DENSITY_KG_M3) ** 2
-        else:
-            modulus = float(np.exp(_lerp((np.log(lo), np.log(hi)), grade)))
+        density, rgb = _graded_colour(mat, grade, rng)
     mu_static = _lerp(mat.mu_static, finish)
     texture = SurfaceTexture(
         kind=mat.texture_kind,
@@ -385,7 +398,7 @@ def sample_material(name: str, rng: np.random.Generator, *, texture_seed: int,
         mu_static=mu_static,
         mu_dynamic=mu_static * mat.dynamic_ratio,
         compliant=mat.compliant,
-        hydroelastic_modulus_pa=modulus,
+        hydroelastic_modulus_pa=_hydroelastic_modulus_pa(mat, grade, density),
         hunt_crossley_dissipation_s_per_m=mat.dissipation_s_per_m(),
         wall_m=None if mat.wall_m is None else _lerp(mat.wall_m, grade),
         texture=texture,

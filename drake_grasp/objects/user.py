@@ -1,9 +1,8 @@
-"""User objects: validating a mesh file, registering it, and turning it into a model.
+"""User objects: validating a mesh file, the registry, and a registered mesh's info and geometry.
 
-`add_user_object` either registers a sound mesh or raises with a clear message and writes
-nothing. The registry is one JSON file in the cache directory, replaced atomically; the mesh is
-stored there too (as placed: resting orientation, lowest point at z = 0, xy-centred), so the
-registration survives the original file moving.
+The registry is one JSON file in the cache directory, replaced atomically; the mesh is stored
+there too (as placed: resting orientation, lowest point at z = 0, xy-centred), so the
+registration survives the original file moving. registration.py adds a mesh to it.
 
 Collision geometry for an arbitrary (possibly concave) mesh: its convex hull if it is convex
 (within 1% of the hull's volume), else an approximate convex decomposition by V-HACD (the
@@ -11,9 +10,7 @@ Collision geometry for an arbitrary (possibly concave) mesh: its convex hull if 
 the convex hull and says so.
 """
 
-import hashlib
 import json
-import re
 import warnings
 from pathlib import Path
 
@@ -23,14 +20,12 @@ import trimesh
 from drake_grasp import paths
 from drake_grasp.objects.catalog import (
     GRIPPER_OPENING_M,
-    MASS_RANGE_KG,
     PROPERTY_COUPLING,
     ObjectInfo,
     atomic_write_text,
     object_generators,
 )
 from drake_grasp.objects.geometry import Piece, ShapeGeometry
-from drake_grasp.objects.materials import material as get_material
 from drake_grasp.objects.materials import sample_material
 from drake_grasp.objects.meshing import (
     mass_properties,
@@ -57,7 +52,7 @@ def load_registry() -> dict:
     return json.loads(path.read_text())
 
 
-def _write_registry(registry: dict) -> None:
+def write_registry(registry: dict) -> None:
     atomic_write_text(registry_path(), json.dumps(registry, indent=1, sort_keys=True))
 
 
@@ -115,16 +110,6 @@ def validate_mesh(path, scale: float = 1.0):
     return mesh, notes
 
 
-def _mesh_id(path: Path, registry: dict, digest: str) -> str:
-    stem = re.sub(r"[^a-z0-9]+", "_", path.stem.lower()).strip("_") or "mesh"
-    for n in range(1, 1000):
-        candidate = f"user-{stem}" + ("" if n == 1 else f"-{n}")
-        entry = registry.get(candidate)
-        if entry is None or entry["sha256"] == digest:
-            return candidate
-    raise ValueError(f"too many user objects named {stem!r}")
-
-
 def user_info(object_id: str, entry: dict):
     """The ObjectInfo of a registered mesh (computed from the stored mesh, so it is never stale)."""
     mesh = trimesh.load(entry["mesh_file"], force="mesh", process=False)
@@ -167,42 +152,3 @@ def user_geometry(info):
         parts = [parts]
     pieces = [Piece(trimesh.Trimesh(**part).convex_hull) for part in parts]
     return ShapeGeometry([p for p in pieces if p.mesh.volume > 0]), mesh
-
-
-def add_user_object(mesh_path, material: str, mass_kg: float | None = None, scale: float = 1.0):
-    """Validates, builds and registers a mesh; returns (ObjectInfo, warnings). Nothing is written
-    unless every step succeeds."""
-    from drake_grasp.objects.library import (
-        build_model,  # here: library imports this module
-    )
-
-    get_material(material)  # raises ValueError listing the materials
-    if mass_kg is not None and not MASS_LIMITS_KG[0] <= mass_kg <= MASS_LIMITS_KG[1]:
-        raise ValueError(f"--mass {mass_kg} kg is outside {MASS_LIMITS_KG[0]}-{MASS_LIMITS_KG[1]} kg")
-    mesh, notes = validate_mesh(mesh_path, scale)
-    path = Path(mesh_path)
-    data = trimesh.exchange.obj.export_obj(mesh, include_normals=False)
-    digest = hashlib.sha256(f"{material}|{mass_kg}|".encode() + data.encode()).hexdigest()
-    registry = load_registry()
-    object_id = _mesh_id(path, registry, digest)
-    meshes = paths.cache_dir() / "objects" / "user_meshes"
-    final_mesh = meshes / f"{object_id}.obj"
-    entry = {"source": str(path.resolve()), "material": material, "mass_kg": mass_kg,
-             "scale": float(scale), "sha256": digest, "mesh_file": str(final_mesh)}
-    existed = final_mesh.exists()
-    atomic_write_text(final_mesh, data)
-    try:
-        info = user_info(object_id, entry)
-        if info.min_grasp_width_m >= GRIPPER_OPENING_M:
-            notes.append(f"too wide for the gripper: its narrowest horizontal width is "
-                         f"{info.min_grasp_width_m * 1000:.0f} mm, the opening {GRIPPER_OPENING_M * 1000:.0f} mm")
-        if not MASS_RANGE_KG[0] <= info.mass_kg <= MASS_RANGE_KG[1]:
-            notes.append(f"mass {info.mass_kg:.3f} kg is outside the catalog's {MASS_RANGE_KG} kg")
-        build_model(info)  # the decomposition and files now, so failures surface here
-    except BaseException:
-        if not existed:
-            final_mesh.unlink(missing_ok=True)
-        raise
-    registry[object_id] = entry
-    _write_registry(registry)
-    return user_info(object_id, entry), notes

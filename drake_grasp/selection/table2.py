@@ -19,26 +19,18 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_grasp import stats, storage
+from drake_grasp import stats, storage, variants
 from drake_grasp.locking import output_lock
 from drake_grasp.selection.runner import EvaluationPlan, Scheme, evaluate, read_outcomes
 
-LABELS = {  # the paper's row names; other Table 1 networks keep theirs
-    "baseline": "Data collection",
-    "vision": "Vision only",
-    "tactile_vision": "Tactile + vision",
-    "vision_pose": "Vision + gripper pose",
-    "depth": "Depth",
-    "tactile": "Tactile (both)",
-    "tactile_left": "Tactile (GelSight L)",
-    "tactile_right": "Tactile (GelSight R)",
-}
+BASELINE_LABEL = "Data collection"  # the paper's name for the scheme without a model
 
 
 def label(name: str) -> str:
-    """A scheme folder's name (runner.scheme_label) as Table 2 prints it."""
+    """A scheme folder's name (runner.scheme_label) as Table 2 prints it: a network by its Table 1
+    row's name (drake_grasp/variants.py; a network it does not know by its own)."""
     variant, *options = name.split("+")
-    text = LABELS.get(variant, variant)
+    text = BASELINE_LABEL if variant == "baseline" else variants.label(variant)
     text += " (CEM search)" if "cem" in options else ""
     return text + (", plain sigmoid (the paper's rule)" if "raw" in options else "")
 

@@ -12,7 +12,7 @@
                            closures, k = 1..cap (drake_grasp/selection/table2.py, `statistics`)
     reliability.png        Table 1's networks' reliability diagrams on the test objects, before
                            and after the calibration temperature (copied from table1/, which
-                           draws it: training/table1.py reliability_plot)
+                           draws it: training/table1_plots.py reliability_plot)
     success_vs_force.png, success_vs_height.png   grasp success binned over the collected F and z,
                            with binomial standard errors
 """
@@ -27,8 +27,8 @@ import numpy as np
 from drake_grasp import storage
 from drake_grasp.collection.figures import render_trial
 from drake_grasp.dataset import Dataset
+from drake_grasp.object_checks.sheet import contact_sheet, write_png
 from drake_grasp.objects import find_object, list_objects
-from drake_grasp.objects.sheet import contact_sheet, write_png
 from drake_grasp.selection.table2 import read_statistics
 from studies.network_inputs import network_input_figure
 from studies.reproduction.sensor_panel import gelsight_panel

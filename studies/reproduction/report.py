@@ -23,7 +23,7 @@ from drake_grasp.stats import (
     detectable_difference,
 )
 from training.config import FRONT_CROP_CPU
-from training.table1 import (
+from training.table1_markdown import (
     accuracy_text,
     calibration_markdown,
     comparisons_markdown,

@@ -9,6 +9,7 @@ import dataclasses as dc
 
 from drake_grasp.stats import ALPHA, POWER, detectable_difference, pairs_needed
 from training.config import FRONT_CROP_CPU
+from training.variants import VARIANTS
 
 # The smallest difference in Table 2 success worth detecting (issue 15): the scales state what
 # their paired trials can detect and what this needs; the sizes themselves are the lead's
@@ -29,8 +30,7 @@ class StudyScale:
     objects: str = "train"  # collect on: train | comma-separated ids
     heldout: str = "heldout"  # Table 2 on: heldout | comma-separated ids
     seed: int = 0  # the dataset's and the evaluation's seed
-    networks: tuple = ("tactile_vision", "vision", "vision_pose", "depth", "tactile", "tactile_left",
-                       "tactile_right")  # Table 1 rows that are trained networks
+    networks: tuple = tuple(VARIANTS)  # Table 1 rows that are trained networks: every one of the registry
     summary: str = ""
 
     def __post_init__(self):

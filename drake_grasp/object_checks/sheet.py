@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from drake_grasp import modalities, storage
-from drake_grasp.objects.grasps import OBJECT_XY
+from drake_grasp.object_checks.grasps import OBJECT_XY
 from drake_grasp.objects.library import find_object
 from drake_grasp.scenario import ObjectConfig, Scenario
 from drake_grasp.station import build_station, np_image
