@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from drake_grasp import cli, sensor_models
-from drake_grasp.gelsight import calibration as cal
 from drake_grasp.gelsight import sensor_file
+from drake_grasp.gelsight.calibration import calibrate
+from drake_grasp.gelsight.calibration_model import BallPressModel, nominal_identity
 from drake_grasp.gelsight.optics import OpticsConfig
 from drake_grasp.gelsight.presses import load_presses
 from drake_grasp.gelsight.renderer import GelSightRenderer
@@ -32,7 +33,7 @@ PRESSES = [(20.0, 18.0, 8e-4), (42.0, 20.0, 1.1e-3), (24.0, 31.0, 6e-4), (40.0, 
 
 def synthetic_presses(tmp_path, optics=TRUE, name="presses.npz"):
     """An .npz laid out as ObjectFolder's dataPack (B, G, R), rendered with `optics`."""
-    model = cal.BallPressModel(SHAPE, MM_PER_PX, BALL_M)
+    model = BallPressModel(SHAPE, MM_PER_PX, BALL_M)
     renderer = model.renderer(optics)
     background = np.clip(np.rint(renderer.camera_dn(np.zeros(SHAPE, np.float32))), 0, 255).astype(np.uint8)
     images = [np.clip(np.rint(model.render(renderer, (x, y), d, background)), 0, 255).astype(np.uint8)
@@ -47,8 +48,8 @@ def synthetic_presses(tmp_path, optics=TRUE, name="presses.npz"):
 
 def test_presses_rendered_with_known_optics_are_fitted_back(tmp_path):
     presses = load_presses(synthetic_presses(tmp_path))
-    result = cal.calibrate(presses, ball_radius_m=BALL_M, mm_per_px=MM_PER_PX, hold_out_every=5, max_nfev=40,
-                           fit_downsample=1, progress=lambda message: None)
+    result = calibrate(presses, ball_radius_m=BALL_M, mm_per_px=MM_PER_PX, hold_out_every=5, max_nfev=40,
+                       fit_downsample=1, progress=lambda message: None)
     fitted = result.optics
     assert result.test_indices == [4]
     assert "counter-clockwise" in result.arrangement
@@ -68,8 +69,8 @@ def test_presses_rendered_with_known_optics_are_fitted_back(tmp_path):
 
 def test_calibrated_render_is_the_camera_model_quantised_and_the_hand_set_path_is_untouched():
     optics = dataclasses.replace(TRUE.with_resolution(*SHAPE))
-    renderer = GelSightRenderer(optics, cal.nominal_identity(optics))
-    model = cal.BallPressModel(SHAPE, 24.0 / SHAPE[1], BALL_M)
+    renderer = GelSightRenderer(optics, nominal_identity(optics))
+    model = BallPressModel(SHAPE, 24.0 / SHAPE[1], BALL_M)
     surface = model.surface((30.0, 20.0), 1e-3)
     expected = np.clip(np.rint(renderer.camera_dn(surface)), 0, 255)
     assert np.array_equal(renderer.render(surface), expected.astype(np.uint8))

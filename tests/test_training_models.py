@@ -8,8 +8,8 @@ import torch
 
 from training import models
 from training.config import load_config
+from training.epochs import lr_at
 from training.svm import fit_svm, indentation, svm_accuracy
-from training.train import lr_at
 
 B, S = 3, 32
 

@@ -14,15 +14,10 @@ from drake_grasp.commands.train import register_table1, register_train
 from drake_grasp.dataset import Dataset
 from training.config import load_config, threads_per_job
 from training.dataset import valid_trials
+from training.epochs import recalibrate_batchnorm
 from training.evaluate import evaluate_trials, mean_and_stderr
 from training.synthetic import write_synthetic_dataset
-from training.train import (
-    CHECKPOINT,
-    METRICS,
-    load_checkpoint,
-    recalibrate_batchnorm,
-    train,
-)
+from training.train import CHECKPOINT, METRICS, load_checkpoint, train
 
 
 @pytest.fixture(scope="module")

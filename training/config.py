@@ -3,7 +3,7 @@
 Layering follows the rest of the project: a preset -> a YAML file -> `--set key=value` overrides.
 A YAML file may name the preset it starts from (`preset: cpu`, default `gpu`) and then give any
 subset of the fields below, nested as in `Config.to_dict()`; unknown keys are rejected, naming
-the key.
+the key (training/config_merge.py merges the values and coerces them to each field's type).
 
 Presets and their deviations from the paper (Calandra et al. 2017, section 3), which fine-tunes
 ImageNet-initialised ResNet-50s at 256 / 224 px for 20 epochs with Adam at 1e-4 decayed tenfold
@@ -46,10 +46,9 @@ import math
 import typing
 from pathlib import Path
 
-import yaml
-
 from drake_grasp import camera_view, rig
 from training.calibration import METHODS as CALIBRATION_METHODS
+from training.config_merge import merge, parse_override, read_yaml
 
 CONFIG_DIR = Path(__file__).parent / "configs"  # named files: `tiny` (tests), `paper` (ImageNet start)
 CROSS_VALIDATION = ("kfold", "random")  # evaluate.cross_validation
@@ -203,7 +202,7 @@ class Config:
 
     @classmethod
     def from_dict(cls, values: dict) -> "Config":
-        return _merge(cls(), values, "")
+        return merge(cls(), values, "")
 
 
 def gpu_preset() -> Config:
@@ -245,77 +244,6 @@ def threads_per_job(train: TrainConfig, jobs: int, cpus: int) -> int:
     return train.threads or max(1, cpus // max(1, jobs))
 
 
-def _merge(target, values: dict, where: str):
-    """A copy of dataclass `target` with `values` (a nested dict) applied; unknown keys raise."""
-    if not isinstance(values, dict):
-        raise ValueError(f"config {where or 'file'}: expected a mapping, got {values!r}")
-    fields = {f.name: f for f in dc.fields(target)}
-    changes = {}
-    for key, value in values.items():
-        path = f"{where}.{key}" if where else key
-        if key not in fields:
-            raise ValueError(f"config: unknown key {path!r} (known: {', '.join(fields)})")
-        current = getattr(target, key)
-        if dc.is_dataclass(current):
-            changes[key] = _merge(current, value, path)
-        else:
-            changes[key] = _coerce(current, value, path, fields[key].type)
-    return dc.replace(target, **changes)
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
-
-
-def _coerce(current, value, path, declared=None):
-    optional = type(None) in typing.get_args(declared)
-    if value is None:
-        if optional:
-            return None
-        raise ValueError(f"config {path}: expected a value, got null")
-    if isinstance(current, list) or (current is None and list in typing.get_args(declared)):
-        if not isinstance(value, list) or not all(_is_number(v) for v in value):
-            raise ValueError(f"config {path}: expected a list of numbers, got {value!r}")
-        return value
-    if current is None:
-        return value
-    if isinstance(current, bool):
-        if isinstance(value, str):
-            if value.lower() in ("true", "1", "yes"):
-                return True
-            if value.lower() in ("false", "0", "no"):
-                return False
-        if isinstance(value, bool):
-            return value
-        raise ValueError(f"config {path}: expected true/false, got {value!r}")
-    if isinstance(current, int) and isinstance(value, float) and not value.is_integer():
-        raise ValueError(f"config {path}: expected an integer, got {value!r}")
-    if isinstance(current, (int, float)) and isinstance(value, (list, dict, bool)):
-        raise ValueError(f"config {path}: expected {type(current).__name__}, got {value!r}")
-    try:
-        return type(current)(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"config {path}: expected {type(current).__name__}, got {value!r}") from None
-
-
-def _yaml(text: str, where: str):
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ValueError(f"{where}: not valid YAML ({str(error).splitlines()[0]})") from None
-
-
-def parse_override(text: str) -> dict:
-    """'train.epochs=2' -> {"train": {"epochs": 2}} (the value parsed as YAML)."""
-    if "=" not in text:
-        raise ValueError(f"--set expects key=value, got {text!r}")
-    key, raw = text.split("=", 1)
-    value = _yaml(raw, f"--set {text!r}")
-    for part in reversed(key.strip().split(".")):
-        value = {part: value}
-    return value
-
-
 def load_config(spec: str = "cpu", overrides=()) -> Config:
     """A preset (cpu, gpu), a file of training/configs by name (tiny, paper) or a YAML file path,
     then `overrides` ('section.key=value' strings)."""
@@ -326,15 +254,15 @@ def load_config(spec: str = "cpu", overrides=()) -> Config:
         if not path.is_file():
             raise FileNotFoundError(f"config {spec!r} is neither a preset ({', '.join(PRESETS)}), "
                                     f"a file in {CONFIG_DIR} nor a YAML file")
-        values = _yaml(path.read_text(), str(path)) or {}
+        values = read_yaml(path.read_text(), str(path)) or {}
         if not isinstance(values, dict):
             raise ValueError(f"{path}: expected a YAML mapping")
         preset = values.pop("preset", "gpu")
         if preset not in PRESETS:
             raise ValueError(f"{path}: unknown preset {preset!r} (known: {', '.join(PRESETS)})")
-        config = _merge(PRESETS[preset](), {"name": values.pop("name", path.stem), **values}, "")
+        config = merge(PRESETS[preset](), {"name": values.pop("name", path.stem), **values}, "")
     for text in overrides:
-        config = _merge(config, parse_override(text), "")
+        config = merge(config, parse_override(text), "")
     validate(config)
     return config
 

@@ -27,6 +27,7 @@ from torch import nn
 from drake_grasp import modalities, storage
 from drake_grasp.dataset import Dataset
 from training.calibration import calibration_record
+from training.epochs import lr_at
 from training.evaluate import summarise
 from training.models import VARIANTS, GraspNet
 from training.tensorboard_log import RunLog
@@ -99,8 +100,6 @@ def fit_head(model, fit: CachedInputs, held_out: CachedInputs | None, train_conf
     """Trains the trainable parameters of `model` for train_config.steps steps; returns (history,
     the step whose weights were kept). With held_out trials and select_every > 0 the kept weights
     are those of the lowest held-out loss among the records; otherwise the last."""
-    from training.train import lr_at  # the one schedule (train.py imports this module)
-
     rng = np.random.default_rng([seed, DRAW_SEED])
     parameters = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.Adam(parameters, lr=train_config.lr)

@@ -36,8 +36,9 @@ from training import transforms
 from training.calibration import probabilities
 from training.dataset import image_size
 from training.evaluate import autocast
+from training.machine import select_device
 from training.models import VARIANTS
-from training.train import CHECKPOINT, load_checkpoint, select_device
+from training.train import CHECKPOINT, load_checkpoint
 
 
 def model_inputs(modalities, data_config, ta: dict, tb: dict, pose=None, boxes: dict | None = None) -> dict:

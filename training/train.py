@@ -32,25 +32,22 @@ out of the fit from the start, and one temperature T is fitted to the final netw
 them. The checkpoint stores T; every probability it gives is sigmoid(logit / T). Per-epoch test
 figures (train.eval_every_epoch) are of the plain sigmoid: T exists only after the last epoch.
 
-On one machine a config and a seed give bit-identical weights (reproducible_kernels: the
-config's thread count, deterministic algorithms on CPU; every random draw from the seed); other
-CPUs may differ in the last bits, which the README states as a spread.
+On one machine a config and a seed give bit-identical weights (training/machine.py
+reproducible_kernels: the config's thread count, deterministic algorithms on CPU; every random
+draw from the seed); other CPUs may differ in the last bits, which the README states as a spread.
 
 CUDA with bfloat16 autocast when a GPU is present (config train.device / train.amp), CPU
 otherwise. Launched by torchrun (WORLD_SIZE > 1) it trains with DistributedDataParallel, each
-rank on its share of every epoch; rank 0 evaluates and writes.
+rank on its share of every epoch (training/epochs.py); rank 0 evaluates and writes.
 """
 
 import contextlib
 import dataclasses as dc
-import os
-import platform
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 from tqdm import tqdm
 
 from drake_grasp import storage
@@ -58,12 +55,20 @@ from drake_grasp.dataset import Dataset
 from drake_grasp.dataset.reader import require_same_sensors
 from drake_grasp.locking import output_lock
 from training import checkpoint as checkpoint_file
-from training.cache import build_cache
 from training.calibration import calibration_record
 from training.config import Config
-from training.dataset import GraspDataset, make_loader, valid_trials
-from training.evaluate import autocast, evaluate_trials, to_device
+from training.dataset import GraspDataset, valid_trials
+from training.epochs import rank_loader, recalibrate_batchnorm, run_epoch, seeded_model, shared_resize_cache
+from training.evaluate import evaluate_trials
 from training.frozen import train_frozen
+from training.machine import (
+    end_processes,
+    machine_record,
+    reproducible_kernels,
+    select_device,
+    start_processes,
+    writes_here,
+)
 from training.models import VARIANTS, GraspNet
 from training.splits import object_splits
 from training.tensorboard_log import RunLog
@@ -71,30 +76,6 @@ from training.trunk_cache import TrunkCache
 
 CHECKPOINT = checkpoint_file.FILE
 METRICS = "metrics.json"
-
-
-def lr_at(step: int, total_steps: int, *, lr: float, decay_at: float = 0.5, factor: float = 0.1) -> float:
-    """The learning rate for optimiser step `step` of `total_steps`: `lr`, then `lr * factor`
-    from step decay_at * total_steps on."""
-    return lr * factor if step >= decay_at * total_steps else lr
-
-
-def select_device(name: str) -> torch.device:
-    if name == "cuda" and not torch.cuda.is_available():
-        raise RuntimeError("config train.device is cuda but no CUDA device is available")
-    if name == "auto":
-        name = "cuda" if torch.cuda.is_available() else "cpu"
-    if name == "cuda" and "LOCAL_RANK" in os.environ:
-        return torch.device("cuda", int(os.environ["LOCAL_RANK"]))
-    return torch.device(name)
-
-
-def _distributed(device: torch.device) -> tuple:
-    """(rank, world size); starts the process group when launched by torchrun."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    if world > 1 and not torch.distributed.is_initialized():
-        torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
-    return (torch.distributed.get_rank(), world) if world > 1 else (0, 1)
 
 
 def save_checkpoint(path, model, *, variant: str, config: Config, seed: int, train_trials, extra=None,
@@ -151,64 +132,11 @@ def train(*, data_dir, variant: str, out_dir, config: Config, train_trials=None,
     require_same_sensors(train_store, Dataset(test_data_dir or data_dir), allow_mixed=allow_mixed_sensors)
     extra = {**(extra or {}), "sensor_models": train_store.sensor_models()}
     # Rank 0 writes (the other ranks of a torchrun launch only train): it holds the folder's lock.
-    writer = int(os.environ.get("RANK", "0")) == 0
-    with output_lock(out_dir, "train") if writer else contextlib.nullcontext():
+    with output_lock(out_dir, "train") if writes_here() else contextlib.nullcontext():
         return _train_with_threads(data_dir=data_dir, variant=variant, out_dir=out_dir, config=config,
                                    train_trials=train_trials, test_trials=test_trials, seed=seed,
                                    progress=progress, extra=extra, cache=cache, test_data_dir=test_data_dir,
                                    trunk_cache=trunk_cache)
-
-
-def _train_with_threads(*, data_dir, variant, out_dir, config, train_trials, test_trials, seed, progress, extra,
-                        cache, test_data_dir, trunk_cache):
-    with reproducible_kernels(config.train, select_device(config.train.device)):
-        extra = {**extra, "machine": machine_record()}
-        try:
-            return _train(data_dir=data_dir, variant=variant, out_dir=Path(out_dir), config=config,
-                          train_trials=train_trials, test_trials=test_trials,
-                          seed=config.train.seed if seed is None else seed, progress=progress, extra=extra,
-                          cache=cache, test_data_dir=test_data_dir, trunk_cache=trunk_cache)
-        finally:
-            if int(os.environ.get("WORLD_SIZE", "1")) > 1 and torch.distributed.is_initialized():
-                torch.distributed.destroy_process_group()
-
-
-@contextlib.contextmanager
-def reproducible_kernels(train_config, device: torch.device):
-    """For the training: the config's intra-op thread count; on CPU, torch's deterministic
-    algorithms (every op the networks use has one; an op without would raise, naming itself).
-    The process's settings are restored afterwards.
-    One machine, one config and one seed then give bit-identical weights whatever else runs;
-    another CPU may pick other oneDNN/MKL kernels (docs/decisions.md, "Reproducible training
-    (issue 15)", measures the spread)."""
-    threads, deterministic = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
-    if train_config.threads:
-        torch.set_num_threads(train_config.threads)
-    if device.type == "cpu":
-        torch.use_deterministic_algorithms(True)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
-        torch.use_deterministic_algorithms(deterministic)
-
-
-def cpu_model() -> str:
-    """The CPU's model name (/proc/cpuinfo on Linux, else platform.processor())."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass  # not Linux
-    return platform.processor() or platform.machine()
-
-
-def machine_record() -> dict:
-    """Where a run trained, for its metrics.json: what its floating-point sums depend on."""
-    return {"torch": torch.__version__, "threads": torch.get_num_threads(), "cpu": cpu_model(),
-            "cpus": os.cpu_count(), "deterministic_algorithms": torch.are_deterministic_algorithms_enabled(),
-            "mkldnn": torch.backends.mkldnn.enabled, "platform": platform.platform()}
 
 
 def missing_inputs(store: Dataset, variant: str) -> list:
@@ -227,109 +155,183 @@ def require_inputs(store: Dataset, variant: str) -> None:
                          f"does not record" + (f" ({lacks})" if lacks else ""))
 
 
+def _train_with_threads(*, config, seed, out_dir, extra, **run):
+    with reproducible_kernels(config.train, select_device(config.train.device)):
+        extra = {**extra, "machine": machine_record()}
+        try:
+            return _train(config=config, seed=config.train.seed if seed is None else seed, out_dir=Path(out_dir),
+                          extra=extra, **run)
+        finally:
+            end_processes()
+
+
+
+@dc.dataclass(frozen=True)
+class _Run:
+    """What the steps of one training by epochs read."""
+
+    variant: str
+    config: Config
+    seed: int
+    data_dir: object  # the dataset the training trials index
+    cache: object  # a resize cache (training/cache.py) holding trials of data_dir, or None
+    test_trials: object  # None: no test set
+    test_data_dir: object  # the dataset the test trials index when it is another; None: data_dir
+    out_dir: Path
+    device: torch.device
+    rank: int  # in a torchrun launch (0 alone): rank 0 evaluates and writes, the others only train
+    world: int  # the processes training together
+    progress: bool
+
+    @property
+    def writes(self) -> bool:
+        return self.rank == 0
+
+    @property
+    def tests(self) -> bool:
+        return self.test_trials is not None and len(self.test_trials) > 0
+
+    def evaluate_test(self, model, **options) -> dict:
+        """evaluate_trials of `model` on the test trials."""
+        separate = self.test_data_dir is not None  # a cache holds trials of data_dir only
+        return evaluate_trials(_bare(model), self.variant, self.test_data_dir if separate else self.data_dir,
+                               self.test_trials, self.config, self.device, None if separate else self.cache,
+                               **options)
+
+
 def _train(*, data_dir, variant, out_dir, config, train_trials, test_trials, seed, progress, extra, cache,
            test_data_dir, trunk_cache=None):
     if config.model.freeze_trunk:  # the heads of frozen trunks, on their cached outputs (in one process)
-        if int(os.environ.get("RANK", "0")) != 0:
-            return {}  # a torchrun launch: rank 0 trains the heads alone (training/frozen.py)
-        if train_trials is None:
-            train_trials = valid_trials(Dataset(data_dir))
-        if len(train_trials) == 0:
-            raise ValueError(f"{data_dir}: no valid trials to train on")
-        return train_frozen(data_dir=data_dir, variant=variant, out_dir=out_dir, config=config,
-                            train_trials=np.asarray(train_trials, np.int64), test_trials=test_trials, seed=seed,
-                            progress=progress, extra=extra, test_data_dir=test_data_dir,
-                            trunk_cache=None if trunk_cache is None else TrunkCache(trunk_cache))
+        return _train_heads(data_dir=data_dir, variant=variant, out_dir=out_dir, config=config,
+                            train_trials=train_trials, test_trials=test_trials, seed=seed, progress=progress,
+                            extra=extra, test_data_dir=test_data_dir, trunk_cache=trunk_cache)
     device = select_device(config.train.device)
-    rank, world = _distributed(device)
+    rank, world = start_processes(device)
+    given_trials = _trials_to_fit(data_dir, train_trials)
+    train_trials, calibration = calibration_split(Dataset(data_dir), given_trials, config.train, seed)
+    if cache is None and config.data.resize_cache:
+        tested_here = test_trials is not None and test_data_dir is None  # the test trials are data_dir's too
+        every = np.concatenate([given_trials, test_trials]) if tested_here else given_trials
+        cache = shared_resize_cache(data_dir, every, config.data, out_dir / "resize_cache", rank=rank, world=world,
+                                    progress=progress)
+    run = _Run(variant=variant, config=config, seed=seed, data_dir=data_dir, cache=cache, test_trials=test_trials,
+               test_data_dir=test_data_dir, out_dir=out_dir, device=device, rank=rank, world=world, progress=progress)
+    dataset = GraspDataset(data_dir, train_trials, VARIANTS[variant], config.data, train=True, seed=seed, cache=cache)
+    loader = rank_loader(dataset, batch_size=config.train.batch_size, num_workers=config.data.num_workers, seed=seed,
+                         device=device, rank=rank, world=world)
+    model = seeded_model(variant, config.model, seed=seed, device=device, world=world)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.train.lr)
+    metrics = _opening_metrics(run, model, train_trials, calibration, extra)
+    if run.writes:
+        _make_room(out_dir, model)
+    board = RunLog(out_dir, enabled=run.writes)
+    start = time.perf_counter()
+    _run_epochs(run, model, loader, optimizer, metrics, board)
+    if run.writes and config.train.bn_recalibration_batches:
+        loader.sampler.set_epoch(config.train.epochs)  # fresh augmentations, the whole training set
+        recalibrate_batchnorm(_bare(model), loader, device, config.train.bn_recalibration_batches, config.train.amp)
+    metrics["train_seconds"] = time.perf_counter() - start
+    if run.writes:
+        temperature = _calibrate(run, model, metrics, calibration)
+        if run.tests:
+            _test(run, model, metrics, temperature)
+        _save(run, model, metrics, train_trials, calibration, extra)
+        board.final(metrics, config.train.epochs)
+    board.close()
+    return metrics
+
+
+def _train_heads(*, data_dir, train_trials, trunk_cache, **run) -> dict:
+    """The heads of frozen trunks (training/frozen.py), trained by rank 0 alone: the other ranks
+    of a torchrun launch return at once, with no metrics."""
+    if not writes_here():
+        return {}
+    return train_frozen(data_dir=data_dir, train_trials=_trials_to_fit(data_dir, train_trials),
+                        trunk_cache=None if trunk_cache is None else TrunkCache(trunk_cache), **run)
+
+
+def _trials_to_fit(data_dir, train_trials) -> np.ndarray:
+    """`train_trials` (default every valid trial of data_dir) as int64 indices; none is an error."""
     if train_trials is None:
         train_trials = valid_trials(Dataset(data_dir))
     train_trials = np.asarray(train_trials, np.int64)
     if len(train_trials) == 0:
         raise ValueError(f"{data_dir}: no valid trials to train on")
-    given_trials = train_trials
-    train_trials, calibration = calibration_split(Dataset(data_dir), train_trials, config.train, seed)
+    return train_trials
 
-    separate_test = test_data_dir is not None  # the test trials index another dataset
-    test_dir = test_data_dir if separate_test else data_dir
-    if cache is None and config.data.resize_cache:
-        every = given_trials if test_trials is None or separate_test else np.concatenate([given_trials, test_trials])
-        if rank == 0:
-            cache = build_cache(data_dir, every, config.data, out_dir / "resize_cache",
-                                num_workers=config.data.num_workers, progress=progress)
-        if world > 1:  # the other ranks open what rank 0 wrote
-            torch.distributed.barrier()
-            cache = build_cache(data_dir, every, config.data, out_dir / "resize_cache", progress=False)
-    test_cache = None if separate_test else cache  # a cache holds trials of data_dir only
-    dataset = GraspDataset(data_dir, train_trials, VARIANTS[variant], config.data, train=True, seed=seed,
-                           cache=cache)
-    batch_size = config.train.batch_size
-    loader = make_loader(dataset, batch_size=batch_size, shuffle=True, seed=seed,
-                         num_workers=config.data.num_workers, pin_memory=device.type == "cuda",
-                         rank=rank, world_size=world, drop_last=len(dataset) > batch_size * world)
-    with torch.random.fork_rng(devices=[]):  # the initial weights from the seed; the global generator untouched
-        torch.manual_seed(seed)
-        model = GraspNet(variant, config.model).to(device)
-    if device.type == "cuda":
-        model = model.to(memory_format=torch.channels_last)
-    if world > 1:
-        model = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.train.lr)
-    total_steps = config.train.epochs * len(loader)
 
-    metrics = {"variant": variant, "seed": seed, "config": config.name, "device": str(device), "world_size": world,
-               "train_trials": len(train_trials), "test_trials": None if test_trials is None else len(test_trials),
-               "calibration": {key: value for key, value in calibration.items() if key != "trial_indices"},
-               "parameters": sum(p.numel() for p in model.parameters()), "epochs": [], **(extra or {})}
-    if separate_test:
-        metrics["test_data"] = str(test_data_dir)
-    if rank == 0:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        # The checkpoint must fit when training ends: say so now, not after the training.
-        weights = sum(t.numel() * t.element_size() for t in _bare(model).state_dict().values())
-        storage.require_space(out_dir / CHECKPOINT, weights, "the trained weights")
-    board = RunLog(out_dir, enabled=rank == 0)
-    start, step = time.perf_counter(), 0
-    for epoch in range(config.train.epochs):
+def _opening_metrics(run: _Run, model, train_trials, calibration: dict, extra) -> dict:
+    """metrics.json as it starts, before the first epoch."""
+    metrics = {"variant": run.variant, "seed": run.seed, "config": run.config.name, "device": str(run.device),
+               "world_size": run.world, "train_trials": len(train_trials),
+               "test_trials": None if run.test_trials is None else len(run.test_trials),
+               "calibration": _without_indices(calibration), "parameters": sum(p.numel() for p in model.parameters()),
+               "epochs": [], **(extra or {})}
+    if run.test_data_dir is not None:
+        metrics["test_data"] = str(run.test_data_dir)
+    return metrics
+
+
+def _make_room(out_dir: Path, model) -> None:
+    """The output folder, with room for the checkpoint: said now, not after the training."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    weights = sum(t.numel() * t.element_size() for t in _bare(model).state_dict().values())
+    storage.require_space(out_dir / CHECKPOINT, weights, "the trained weights")
+
+
+def _run_epochs(run: _Run, model, loader, optimizer, metrics: dict, board) -> None:
+    """train.epochs passes over the training set, each recorded in `metrics` and on `board`; rank
+    0 tests after each with train.eval_every_epoch, and rewrites metrics.json."""
+    epochs = run.config.train.epochs
+    total_steps, step = epochs * len(loader), 0
+    for epoch in range(epochs):
         loader.sampler.set_epoch(epoch)
-        bar = tqdm(loader, desc=f"{variant} epoch {epoch + 1}/{config.train.epochs}", leave=False,
-                   disable=not progress or rank != 0, unit="batch")
-        record, step = run_epoch(model, bar, optimizer, config.train, device, first_step=step,
-                                 total_steps=total_steps, progress=progress)
-        record = {"epoch": epoch + 1, **record, "samples": record["samples"] * world,
-                  "samples_per_s": record["samples_per_s"] * world}
-        if rank == 0 and config.train.eval_every_epoch and test_trials is not None and len(test_trials):
-            result = evaluate_trials(_bare(model), variant, test_dir, test_trials, config, device, test_cache)
+        bar = tqdm(loader, desc=f"{run.variant} epoch {epoch + 1}/{epochs}", leave=False,
+                   disable=not run.progress or not run.writes, unit="batch")
+        record, step = run_epoch(model, bar, optimizer, run.config.train, run.device, first_step=step,
+                                 total_steps=total_steps, progress=run.progress)
+        record = {"epoch": epoch + 1, **record, "samples": record["samples"] * run.world,
+                  "samples_per_s": record["samples_per_s"] * run.world}
+        if run.writes and run.config.train.eval_every_epoch and run.tests:
+            result = run.evaluate_test(model)
             record["test_accuracy"] = result["accuracy"]
             record["test_calibration_error"] = result["calibration_error"]
         metrics["epochs"].append(record)
         board.epoch(record)
-        if rank == 0:
-            _write_json(out_dir / METRICS, metrics)
-    if rank == 0 and config.train.bn_recalibration_batches:
-        loader.sampler.set_epoch(config.train.epochs)  # fresh augmentations, the whole training set
-        recalibrate_batchnorm(_bare(model), loader, device, config.train.bn_recalibration_batches, config.train.amp)
-    metrics["train_seconds"] = time.perf_counter() - start
-    if rank == 0:
-        if calibration["trials"]:
-            calibration.update(fit_calibration(_bare(model), variant, data_dir, calibration["trial_indices"], config,
-                                               device, cache))
-        temperature = calibration["temperature"]
-        metrics["calibration"] = {key: value for key, value in calibration.items() if key != "trial_indices"}
-        metrics["temperature"] = temperature
-        if test_trials is not None and len(test_trials):
-            eval_start = time.perf_counter()
-            result = evaluate_trials(_bare(model), variant, test_dir, test_trials, config, device, test_cache,
-                                     temperature=temperature)
-            record_test(metrics, result, time.perf_counter() - eval_start)
-        save_checkpoint(out_dir / CHECKPOINT, model, variant=variant, config=config, seed=seed,
-                        train_trials=train_trials, temperature=temperature,
-                        extra={"epochs_done": config.train.epochs, "calibration_trials": calibration["trial_indices"],
-                               "calibration": metrics["calibration"], **(extra or {})})
-        _write_json(out_dir / METRICS, metrics)
-        board.final(metrics, config.train.epochs)
-    board.close()
-    return metrics
+        if run.writes:
+            _write_json(run.out_dir / METRICS, metrics)
+
+
+def _calibrate(run: _Run, model, metrics: dict, calibration: dict) -> float:
+    """Fits the temperature on the held-out training trials (if any) into `calibration` and
+    `metrics`; returns it."""
+    if calibration["trials"]:
+        calibration.update(fit_calibration(_bare(model), run.variant, run.data_dir, calibration["trial_indices"],
+                                           run.config, run.device, run.cache))
+    metrics["calibration"] = _without_indices(calibration)
+    metrics["temperature"] = calibration["temperature"]
+    return calibration["temperature"]
+
+
+def _test(run: _Run, model, metrics: dict, temperature: float) -> None:
+    """The final network's test figures, its probabilities calibrated, into `metrics`."""
+    start = time.perf_counter()
+    result = run.evaluate_test(model, temperature=temperature)
+    record_test(metrics, result, time.perf_counter() - start)
+
+
+def _save(run: _Run, model, metrics: dict, train_trials, calibration: dict, extra) -> None:
+    """The checkpoint, then metrics.json: a metrics.json with a test accuracy always has its checkpoint."""
+    save_checkpoint(run.out_dir / CHECKPOINT, model, variant=run.variant, config=run.config, seed=run.seed,
+                    train_trials=train_trials, temperature=metrics["temperature"],
+                    extra={"epochs_done": run.config.train.epochs, "calibration_trials": calibration["trial_indices"],
+                           "calibration": metrics["calibration"], **(extra or {})})
+    _write_json(run.out_dir / METRICS, metrics)
+
+
+def _without_indices(calibration: dict) -> dict:
+    """The calibration record as metrics.json holds it: the held-out trials counted, not listed."""
+    return {key: value for key, value in calibration.items() if key != "trial_indices"}
 
 
 TEST_FIGURES = ("calibration_error", "calibration_error_uncalibrated", "confident", "confident_uncalibrated")
@@ -371,62 +373,6 @@ def fit_calibration(model, variant, data_dir, trials, config, device, cache=None
     "note" where those trials cannot tell it), and their calibration error before and after."""
     result = evaluate_trials(model, variant, data_dir, trials, config, device, cache)
     return calibration_record(result["logits"], result["labels"])
-
-
-def run_epoch(model, batches, optimizer, train_config, device, *, first_step: int, total_steps: int,
-              progress: bool = False) -> tuple:
-    """One pass over `batches` (a loader, or a tqdm around one); returns (metrics, next step)."""
-    loss_fn = nn.BCEWithLogitsLoss()
-    model.train()
-    start, step = time.perf_counter(), first_step
-    loss_sum, correct, seen = 0.0, 0, 0
-    for batch in batches:
-        for group in optimizer.param_groups:
-            group["lr"] = lr_at(step, total_steps, lr=train_config.lr, decay_at=train_config.lr_decay_at,
-                                factor=train_config.lr_decay_factor)
-        batch = to_device(batch, device)
-        with autocast(device, train_config.amp):
-            logits = model(batch)  # (B,)
-            loss = loss_fn(logits.float(), batch["label"])
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        step += 1
-        n = len(batch["label"])
-        loss_sum += loss.detach() * n  # on the device: no synchronisation per step
-        correct += ((logits.detach() >= 0) == (batch["label"] >= 0.5)).sum()
-        seen += n
-        if progress and step % 10 == 0 and hasattr(batches, "set_postfix"):
-            batches.set_postfix(loss=f"{float(loss_sum) / seen:.3f}", acc=f"{int(correct) / seen:.3f}")
-    seconds = time.perf_counter() - start
-    return {"lr": optimizer.param_groups[0]["lr"], "loss": float(loss_sum) / max(seen, 1),
-            "train_accuracy_running": int(correct) / max(seen, 1), "samples": seen, "seconds": seconds,
-            "samples_per_s": seen / seconds if seconds else 0.0}, step
-
-
-@torch.no_grad()
-def recalibrate_batchnorm(model, loader, device, max_batches: int, amp: bool = False) -> None:
-    """Re-estimates every BatchNorm's running mean and variance with the final weights, as the
-    plain average over up to `max_batches` training batches ("precise BN"). The running averages
-    kept during training trail the weights: on small datasets (tens of steps) evaluation-mode
-    predictions can collapse to one class although training-mode ones are right."""
-    norms = [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm)]
-    if not norms:
-        return
-    momenta = [m.momentum for m in norms]
-    for m in norms:
-        m.reset_running_stats()
-        m.momentum = None  # cumulative average
-    was_training = model.training
-    model.train()
-    for count, batch in enumerate(loader):
-        if count == max_batches:
-            break
-        with autocast(device, amp):
-            model(to_device(batch, device))
-    for m, momentum in zip(norms, momenta):
-        m.momentum = momentum
-    model.train(was_training)
 
 
 def _bare(model):

@@ -2,7 +2,7 @@
 
 Each module's `register(subparsers)` adds its parser(s) with `command_parser`, which sets the
 function the CLI calls with the parsed arguments; the options several commands share are defined
-once, in options.py.
+once, in options.py (those only a pair of commands shares, in option_groups.py).
 """
 
 import inspect

@@ -15,8 +15,8 @@ import os
 import sys
 
 from drake_grasp.commands import command_parser
-from drake_grasp.commands.options import add_option, add_options, backend_of, check_workers
-from drake_grasp.commands.train import add_mixed_sensors_option
+from drake_grasp.commands.option_groups import add_selection_options
+from drake_grasp.commands.options import add_option, backend_of, check_workers
 from drake_grasp.plans import PROBABILITY_RULES
 from drake_grasp.selection.proposers import PROPOSERS
 
@@ -24,20 +24,6 @@ from drake_grasp.selection.proposers import PROPOSERS
 # its parser, and `drake-grasp --help` should not wait for torch and the object library. A model
 # scheme's scorer comes from training (training.scorer.CHECKPOINTS), which imports torch and
 # torchvision: that happens before the first camera render, as it must (training/scorer.py).
-
-
-def _common(parser):
-    """The options `evaluate` and `table2` share: what is grasped, how, and where it goes."""
-    add_option(parser, "objects", default="heldout")
-    parser.add_argument("--trials-per-object", type=int, default=10, help="trials per object (default 10, the paper's)")
-    add_options(parser, "out", "workers", "backend", "ray-address")
-    add_option(parser, "seed", help="placements and proposals; the same seed pairs schemes trial by trial "
-                                    "(default %(default)s)")
-    add_options(parser, "threshold", "max-attempts", "device", "scenario", "no-progress")
-    add_mixed_sensors_option(parser)
-    parser.add_argument("--no-reobserve", action="store_true",
-                        help="keep the Ta cylinder fit for every closure instead of re-imaging the scene after "
-                             "each rejected closure and re-fitting when the object moved (docs/decisions.md)")
 
 
 def register(subparsers):
@@ -52,7 +38,7 @@ def register(subparsers):
                              "sigmoid, the paper's rule")
     add_option(parser, "meshcat", help="show the trials in Meshcat, in real time (one worker)")
     add_option(parser, "json", help="print the summary as one JSON object")
-    _common(parser)
+    add_selection_options(parser)
 
     table = command_parser(subparsers, "table2", run=run_table2,
                            summary="reproduce Table 2: the baseline and models on held-out objects")
@@ -63,7 +49,7 @@ def register(subparsers):
                        help=f"comma-separated probability rules run with every model: "
                             f"{', '.join(PROBABILITY_RULES)} (calibrated: sigmoid(logit / T); raw: the plain "
                             f"sigmoid, the paper's; default calibrated)")
-    _common(table)
+    add_selection_options(table)
 
 
 def _plan(args):

@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 from drake_grasp.commands import command_parser
+from drake_grasp.commands.option_groups import add_training_options
 from drake_grasp.commands.options import add_options, backend_of, launcher_of
 from training.variants import VARIANTS
 
@@ -22,23 +23,10 @@ from training.variants import VARIANTS
 # its parser, and `drake-grasp --help` should not wait seconds for torch.
 
 
-def _common(parser):
-    """The options `train` and `table1` share: the dataset, the output and the training config."""
-    add_options(parser, "data", "out", "config", "set", "quiet")
-    add_mixed_sensors_option(parser)
-
-
-def add_mixed_sensors_option(parser):
-    """--allow-mixed-sensors (drake_grasp/sensor_models.py), for train, table1, evaluate, table2."""
-    parser.add_argument("--allow-mixed-sensors", action="store_true",
-                        help="use data (or a model) made by different sensor-model versions together "
-                             "(refused by default: their images are not comparable)")
-
-
 def register_train(subparsers):
     parser = command_parser(subparsers, "train", run=run_train,
                             summary="train one grasp-outcome network")
-    _common(parser)
+    add_training_options(parser)
     parser.add_argument("--model", required=True, choices=sorted(VARIANTS))
     parser.add_argument("--all-objects", action="store_true",
                         help="train on every valid trial (no test set), as the paper did before its grasping test")
@@ -51,7 +39,7 @@ def register_train(subparsers):
 def register_table1(subparsers):
     parser = command_parser(subparsers, "table1", run=run_table1,
                             summary="reproduce Table 1: every model over object-wise splits")
-    _common(parser)
+    add_training_options(parser)
     parser.add_argument("--models", default=",".join(VARIANTS),
                         help=f"comma-separated networks to include (default all: {','.join(VARIANTS)})")
     add_options(parser, "backend", "ray-address", "train-launcher", "nproc-per-node")

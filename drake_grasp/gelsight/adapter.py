@@ -81,6 +81,17 @@ class TactileFrame:
     normal_force_n: float
 
 
+@dataclass
+class _PadLoad:
+    """What one snapshot's contact surfaces leave on the face's pixels, gathered surface by surface."""
+
+    pressure_pa: np.ndarray  # (H, W) float32, the gel's
+    backing_pa: np.ndarray | None = None  # (H, W) float32, the backing's, where an object went through the gel
+    relief_m: np.ndarray | None = None  # (H, W) float32, texture relief where a textured object touches
+    normal_force_n: float = 0.0
+    box: tuple | None = None  # (row0, row1, col0, col1) of every pixel in contact
+
+
 class GelSightSensor(LeafSystem):
     def __init__(
         self,
@@ -107,12 +118,7 @@ class GelSightSensor(LeafSystem):
         fast_extraction: read contact surfaces in bulk (SurfaceReader) rather than per vertex.
         """
         super().__init__()
-        self._gel_id = gel_geometry_id
-        # The backing: what else the gel's body collides with (the finger box behind the gel).
-        self._backing_ids = set(plant.GetCollisionGeometriesForBody(face_frame.body())) - {gel_geometry_id}
-        self._pad_ids = self._backing_ids | {gel_geometry_id}
-        self._face_body_index = int(face_frame.body().index())
-        self._X_BS = face_frame.GetFixedPoseInBodyFrame()
+        self._locate_pad(plant, gel_geometry_id, face_frame)
         self._pad = pad_spec
         optics = optics if optics is not None else OpticsConfig()
         self._optics = optics
@@ -121,9 +127,27 @@ class GelSightSensor(LeafSystem):
         self._renderers = {}  # generation -> GelSightRenderer, most recent last
         self._textures = self._texture_table(plant, textures or {})
         self._reader = _make_reader(plant) if fast_extraction else None
-        h, w = optics.height_px, optics.width_px
+        self._lay_out_pixels(plant, smooth or {})
+        self._declare_inputs(plant)
+        self._declare_snapshot_outputs()
+
+    # ---- construction ----
+
+    def _locate_pad(self, plant, gel_geometry_id, face_frame) -> None:
+        """The gel, its backing (what else the gel's body collides with: the finger box behind the
+        gel) and the face frame's place on their body."""
+        self._gel_id = gel_geometry_id
+        self._backing_ids = set(plant.GetCollisionGeometriesForBody(face_frame.body())) - {gel_geometry_id}
+        self._pad_ids = self._backing_ids | {gel_geometry_id}
+        self._face_body_index = int(face_frame.body().index())
+        self._X_BS = face_frame.GetFixedPoseInBodyFrame()
+
+    def _lay_out_pixels(self, plant, smooth: dict) -> None:
+        """The image's pixel grid on the face, and what works on it: smooth imprints, the layer."""
+        pad_spec = self._pad
+        h, w = self._shape
         self._pixel = (pad_spec.face_length_m / w, pad_spec.face_width_m / h)  # metres along (x, y)
-        self._tactile = TactileGeometry(plant, smooth or {}, pad_spec, self._pixel, (h, w))
+        self._tactile = TactileGeometry(plant, smooth, pad_spec, self._pixel, (h, w))
         self._layer = LayerSpreading((h, w), self._pixel, pad_spec.thickness_m, pad_spec.youngs_modulus_pa,
                                      pad_spec.poisson_ratio)
         # x_S, y_S of every pixel centre, flattened (H W,): textures look points up by index.
@@ -131,6 +155,7 @@ class GelSightSensor(LeafSystem):
         y = (np.arange(h) + 0.5) * self._pixel[1] - 0.5 * pad_spec.face_width_m
         self._pixel_x, self._pixel_y = (grid.ravel() for grid in np.meshgrid(x, y))
 
+    def _declare_inputs(self, plant) -> None:
         # Model values allocated by the plant's own ports, so the C++ value types match exactly.
         self._contact_port = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
@@ -138,6 +163,9 @@ class GelSightSensor(LeafSystem):
         self._poses_port = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
         self._param_index = self.DeclareNumericParameter(BasicVector([0.0, 0.0]))
 
+    def _declare_snapshot_outputs(self) -> None:
+        """The snapshot's cache entry, and the four outputs read from it."""
+        h, w = self._shape
         empty = TactileFrame(
             np.zeros((h, w, 3), np.uint8), np.zeros((h, w), np.float32), np.zeros((h, w), np.float32), 0.0, 0.0
         )
@@ -166,6 +194,11 @@ class GelSightSensor(LeafSystem):
         self.DeclareVectorOutputPort(
             "normal_force", 1, lambda c, out: out.SetAtIndex(0, self._frame(c).normal_force_n), after
         )
+
+    @property
+    def _shape(self) -> tuple:
+        """(H, W) of the image, pixels."""
+        return self._optics.height_px, self._optics.width_px
 
     # ---- ports and parameters ----
 
@@ -222,77 +255,87 @@ class GelSightSensor(LeafSystem):
         results = self._contact_port.Eval(context)
         poses = self._poses_port.Eval(context)
         X_WS = poses[self._face_body_index] @ self._X_BS
-        h, w = self._optics.height_px, self._optics.width_px
-        pressure = np.zeros((h, w), np.float32)
-        backing = None  # the backing's pressure, where an object went through the gel
-        offset = None  # texture relief (metres) where a textured object touches
-        force, box = 0.0, None
-        mine = []
-        for i in range(results.num_hydroelastic_contacts()):
-            surface = results.hydroelastic_contact_info(i).contact_surface()
-            if surface.id_M() in self._pad_ids or surface.id_N() in self._pad_ids:
-                mine.append(i)
-        bulk = self._reader.read(results, set(mine)) if (mine and self._reader is not None) else None
-        for i in mine:
-            info = results.hydroelastic_contact_info(i)
-            surface = info.contact_surface()
-            gel_is_m = surface.id_M() in self._pad_ids
-            p_WV, p_V, triangles = self._surface_arrays(surface, bulk.get(i) if bulk else None)
-            p_SV = (p_WV - X_WS.translation()) @ X_WS.rotation().matrix()  # (n, 3), R_SW p = p^T R_WS
-            triangles = facing_triangles(p_SV, triangles, pad_is_m=gel_is_m)
-            on_backing = (surface.id_M() if gel_is_m else surface.id_N()) in self._backing_ids
-            if on_backing:  # only where it backs the gel, not the rest of the finger
-                triangles = self._behind_face(p_SV, triangles)
-            if not triangles.size:
-                continue
-            # F_Ac_W acts on M's body; the pad is pushed along -z_S.
-            f_on_pad = info.F_Ac_W().translational() * (1.0 if gel_is_m else -1.0)
-            force -= float(f_on_pad @ X_WS.rotation().matrix()[:, 2])
-            other = surface.id_N() if gel_is_m else surface.id_M()
-            textured = other in self._textures
-            # A smooth piece against the gel: its own surface, carrying Drake's load. Against the
-            # backing the gel is fully compressed (d = t) wherever Drake's surface says, so the
-            # facets' rasterised pressure serves there.
-            if other in self._tactile and not on_backing:
-                flat, values, surface_box = self._tactile.imprint(other, poses, X_WS, p_SV, p_V, triangles, textured)
-            else:
-                field = np.stack([p_V, p_SV[:, 2]], axis=1) if textured else p_V
-                flat, values, surface_box = rasterise(p_SV, field, triangles, self._pixel, (h, w))
-            if surface_box is None:
-                continue
-            if on_backing:
-                backing = np.zeros((h, w), np.float32) if backing is None else backing
-                backing.ravel()[flat] = values[:, 0]
-                box = _union(box, surface_box)
-                continue
-            pressure.ravel()[flat] = values[:, 0]
-            box = _union(box, surface_box)
-            if textured:
-                offset = np.zeros((h, w), np.float32) if offset is None else offset
-                offset.ravel()[flat] = self._texture_relief(other, poses, X_WS, flat, values[:, 1])
-
-        indentation = np.zeros((h, w), np.float32)
-        if box is not None:
-            r0, r1, c0, c1 = box
-            depth = self._pad.indentation_from_pressure(
-                pressure[r0:r1, c0:c1], None if backing is None else backing[r0:r1, c0:c1])
-            if offset is not None:
-                # Only where the mesh is in contact: outside it the gap is unknown.
-                depth = np.where(depth > 0, np.maximum(depth + offset[r0:r1, c0:c1], 0.0), 0.0)
-            indentation[r0:r1, c0:c1] = depth
-        if backing is not None:
-            pressure += backing  # the pad's load: the gel's and, past it, the backing's
+        load = self._gather_load(results, poses, X_WS)
+        indentation = self._indentation(load)
+        pressure = load.pressure_pa
+        if load.backing_pa is not None:
+            pressure += load.backing_pa  # the pad's load: the gel's and, past it, the backing's
         # The gel's surface: the imprint, spread by the elastomer beyond the contact.
-        surface, region, far = self._layer.deflect(indentation, pressure, box)
+        surface, region, far = self._layer.deflect(indentation, pressure, load.box)
         rgb = self.renderer(generation).render(surface, snapshot, region=region, far=far)
-        area = (
-            float(np.count_nonzero(pressure[box[0] : box[1], box[2] : box[3]])) * self._pixel[0] * self._pixel[1]
-            if box
-            else 0.0
-        )
+        area = self._contact_area_m2(pressure, load.box)
         for array in (rgb, pressure, indentation):
             array.flags.writeable = False  # shared with the cache: consumers must copy to modify
-        value.set_value(TactileFrame(rgb, pressure, indentation, area, force))
+        value.set_value(TactileFrame(rgb, pressure, indentation, area, load.normal_force_n))
+
+    def _gather_load(self, results, poses, X_WS) -> _PadLoad:
+        """Every hydroelastic contact surface on the gel or its backing, rasterised on the face."""
+        mine = [i for i in range(results.num_hydroelastic_contacts())
+                if self._touches_pad(results.hydroelastic_contact_info(i).contact_surface())]
+        bulk = self._reader.read(results, set(mine)) if (mine and self._reader is not None) else None
+        load = _PadLoad(np.zeros(self._shape, np.float32))
+        for i in mine:
+            self._add_contact(load, results.hydroelastic_contact_info(i), bulk.get(i) if bulk else None, poses, X_WS)
+        return load
+
+    def _touches_pad(self, surface) -> bool:
+        return surface.id_M() in self._pad_ids or surface.id_N() in self._pad_ids
+
+    def _add_contact(self, load: _PadLoad, info, bulk, poses, X_WS) -> None:
+        """One contact surface's force and pixels, added to `load`."""
+        surface = info.contact_surface()
+        gel_is_m = surface.id_M() in self._pad_ids
+        p_WV, p_V, triangles = self._surface_arrays(surface, bulk)
+        p_SV = (p_WV - X_WS.translation()) @ X_WS.rotation().matrix()  # (n, 3), R_SW p = p^T R_WS
+        triangles = facing_triangles(p_SV, triangles, pad_is_m=gel_is_m)
+        on_backing = (surface.id_M() if gel_is_m else surface.id_N()) in self._backing_ids
+        if on_backing:  # only where it backs the gel, not the rest of the finger
+            triangles = self._behind_face(p_SV, triangles)
+        if not triangles.size:
+            return
+        # F_Ac_W acts on M's body; the pad is pushed along -z_S.
+        f_on_pad = info.F_Ac_W().translational() * (1.0 if gel_is_m else -1.0)
+        load.normal_force_n -= float(f_on_pad @ X_WS.rotation().matrix()[:, 2])
+        other = surface.id_N() if gel_is_m else surface.id_M()
+        textured = other in self._textures
+        # A smooth piece against the gel: its own surface, carrying Drake's load. Against the
+        # backing the gel is fully compressed (d = t) wherever Drake's surface says, so the
+        # facets' rasterised pressure serves there.
+        if other in self._tactile and not on_backing:
+            flat, values, surface_box = self._tactile.imprint(other, poses, X_WS, p_SV, p_V, triangles, textured)
+        else:
+            field = np.stack([p_V, p_SV[:, 2]], axis=1) if textured else p_V
+            flat, values, surface_box = rasterise(p_SV, field, triangles, self._pixel, self._shape)
+        if surface_box is None:
+            return
+        load.box = _union(load.box, surface_box)
+        if on_backing:
+            load.backing_pa = np.zeros(self._shape, np.float32) if load.backing_pa is None else load.backing_pa
+            load.backing_pa.ravel()[flat] = values[:, 0]
+            return
+        load.pressure_pa.ravel()[flat] = values[:, 0]
+        if textured:
+            load.relief_m = np.zeros(self._shape, np.float32) if load.relief_m is None else load.relief_m
+            load.relief_m.ravel()[flat] = self._texture_relief(other, poses, X_WS, flat, values[:, 1])
+
+    def _indentation(self, load: _PadLoad) -> np.ndarray:
+        """(H, W) float32 the object's imprint (metres): PadSpec's law on the load, then texture."""
+        indentation = np.zeros(self._shape, np.float32)
+        if load.box is not None:
+            r0, r1, c0, c1 = load.box
+            backing = None if load.backing_pa is None else load.backing_pa[r0:r1, c0:c1]
+            depth = self._pad.indentation_from_pressure(load.pressure_pa[r0:r1, c0:c1], backing)
+            if load.relief_m is not None:
+                # Only where the mesh is in contact: outside it the gap is unknown.
+                depth = np.where(depth > 0, np.maximum(depth + load.relief_m[r0:r1, c0:c1], 0.0), 0.0)
+            indentation[r0:r1, c0:c1] = depth
+        return indentation
+
+    def _contact_area_m2(self, pressure, box) -> float:
+        """The imprint's area projected on the face: its loaded pixels."""
+        if not box:
+            return 0.0
+        return float(np.count_nonzero(pressure[box[0] : box[1], box[2] : box[3]])) * self._pixel[0] * self._pixel[1]
 
     def _behind_face(self, p_SV, triangles):
         """The triangles whose centroid lies in the sensing face's footprint."""

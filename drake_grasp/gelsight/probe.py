@@ -41,7 +41,6 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_grasp.gelsight import pad
 from drake_grasp.gelsight.adapter import GelSightSensor
 from drake_grasp.gelsight.optics import OpticsConfig
-from drake_grasp.gelsight.tactile_geometry import object_smooth_descriptions
 from drake_grasp.gelsight.texture import SurfaceTexture
 
 PROBE_KINDS = ("sphere", "cylinder", "box-edge", "textured-plate", "object")
@@ -218,59 +217,14 @@ def build_probe_scene(
     optics = optics or OpticsConfig()
     X_WS = X_WS if X_WS is not None else RigidTransform()
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    plant.set_contact_model(ContactModel.kHydroelasticWithFallback)
-    plant.set_contact_surface_representation(
-        HydroelasticContactRepresentation.kPolygon
-        if representation == "polygon"
-        else HydroelasticContactRepresentation.kTriangle
-    )
-    friction = CoulombFriction(pad.GEL_FRICTION, pad.GEL_FRICTION)
-    inertia = SpatialInertia(0.05, np.zeros(3), UnitInertia.SolidSphere(0.01))
-    gel_body = plant.AddRigidBody(f"{side}_gel_pad", inertia)
-    # The gel box is centred on the gel's back face, t below the face: X_GS = [0, 0, t].
-    X_GS = RigidTransform([0.0, 0.0, pad.GEL_THICKNESS_M])
-    plant.WeldFrames(plant.world_frame(), gel_body.body_frame(), X_WS @ X_GS.inverse())
-    gel_id, backing_id = _register_pad(plant, gel_body, X_GS, side)
-    face_frame = plant.AddFrame(FixedOffsetFrame(f"{side}_gel_face", gel_body.body_frame(), X_GS))
-
-    if probe.kind == "object":
-        model = probe.object_model
-        (instance,) = Parser(plant).AddModels(str(model.sdf_path))
-        probe_body = plant.GetBodyByName(model.body_name, instance)
-        probe_ids = plant.GetCollisionGeometriesForBody(probe_body)
-        texture = probe.texture if probe.texture is not None else model.texture
-        smooth = object_smooth_descriptions(plant, probe_body, model.info)
-    else:
-        probe_body = plant.AddRigidBody("probe", inertia)
-        probe_props = ProximityProperties()
-        AddRigidHydroelasticProperties(probe.resolution_hint_m, probe_props)
-        probe_props.AddProperty("material", "coulomb_friction", friction)
-        probe_ids = [
-            plant.RegisterCollisionGeometry(probe_body, RigidTransform(), _probe_shape(probe), "probe", probe_props)
-        ]
-        texture, smooth = probe.texture, {}
-        if probe.kind == "textured-plate" and texture is None:
-            texture = default_plate_texture()
+    plant = _add_contact_plant(builder, representation)
+    gel_id, backing_id, face_frame = _add_pad(plant, X_WS, side)
+    probe_body, probe_ids, texture, smooth = _add_probe(plant, probe)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     plant.Finalize()
-
-    sensor = builder.AddSystem(
-        GelSightSensor(
-            plant=plant,
-            gel_geometry_id=gel_id,
-            face_frame=face_frame,
-            pad_spec=pad.PadSpec(),
-            optics=optics,
-            textures={geometry_id: texture for geometry_id in probe_ids} if texture is not None else {},
-            smooth=smooth,
-            seed=seed,
-            side=side,
-        )
-    )
-    sensor.set_name(f"{side}_gelsight")
-    builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
-    builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+    textures = {geometry_id: texture for geometry_id in probe_ids} if texture is not None else {}
+    sensor = _add_sensor(builder, plant, gel_id=gel_id, face_frame=face_frame, optics=optics, textures=textures,
+                         smooth=smooth, seed=seed, side=side)
     diagram = builder.Build()
     return ProbeScene(
         diagram=diagram,
@@ -283,3 +237,74 @@ def build_probe_scene(
         probe_geometry_id=probe_ids[0],
         X_WS=X_WS,
     )
+
+
+def _add_contact_plant(builder, representation: str) -> MultibodyPlant:
+    """A continuous plant (contact results a pure function of the poses) with hydroelastic contact."""
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant.set_contact_model(ContactModel.kHydroelasticWithFallback)
+    plant.set_contact_surface_representation(
+        HydroelasticContactRepresentation.kPolygon
+        if representation == "polygon"
+        else HydroelasticContactRepresentation.kTriangle
+    )
+    return plant
+
+
+def _unsimulated_inertia() -> SpatialInertia:
+    # Nothing is simulated: any valid inertia serves, for the gel's body and the probe alike.
+    return SpatialInertia(0.05, np.zeros(3), UnitInertia.SolidSphere(0.01))
+
+
+def _add_pad(plant, X_WS: RigidTransform, side: str):
+    """(gel GeometryId, backing GeometryId, face frame S): the pad welded with its face at X_WS."""
+    gel_body = plant.AddRigidBody(f"{side}_gel_pad", _unsimulated_inertia())
+    # The gel box is centred on the gel's back face, t below the face: X_GS = [0, 0, t].
+    X_GS = RigidTransform([0.0, 0.0, pad.GEL_THICKNESS_M])
+    plant.WeldFrames(plant.world_frame(), gel_body.body_frame(), X_WS @ X_GS.inverse())
+    gel_id, backing_id = _register_pad(plant, gel_body, X_GS, side)
+    face_frame = plant.AddFrame(FixedOffsetFrame(f"{side}_gel_face", gel_body.body_frame(), X_GS))
+    return gel_id, backing_id, face_frame
+
+
+def _add_probe(plant, probe: ProbeSpec):
+    """(probe body, its collision GeometryIds, its texture or None, its smooth descriptions)."""
+    if probe.kind == "object":
+        model = probe.object_model
+        (instance,) = Parser(plant).AddModels(str(model.sdf_path))
+        probe_body = plant.GetBodyByName(model.body_name, instance)
+        probe_ids = plant.GetCollisionGeometriesForBody(probe_body)
+        texture = probe.texture if probe.texture is not None else model.texture
+        return probe_body, probe_ids, texture, model.smooth_descriptions(plant, probe_body)
+    probe_body = plant.AddRigidBody("probe", _unsimulated_inertia())
+    probe_props = ProximityProperties()
+    AddRigidHydroelasticProperties(probe.resolution_hint_m, probe_props)
+    probe_props.AddProperty("material", "coulomb_friction", CoulombFriction(pad.GEL_FRICTION, pad.GEL_FRICTION))
+    probe_ids = [
+        plant.RegisterCollisionGeometry(probe_body, RigidTransform(), _probe_shape(probe), "probe", probe_props)
+    ]
+    texture = probe.texture
+    if probe.kind == "textured-plate" and texture is None:
+        texture = default_plate_texture()
+    return probe_body, probe_ids, texture, {}
+
+
+def _add_sensor(builder, plant, *, gel_id, face_frame, optics, textures, smooth, seed, side) -> GelSightSensor:
+    """The GelSight sensor on the pad, fed by the plant's contact results and body poses."""
+    sensor = builder.AddSystem(
+        GelSightSensor(
+            plant=plant,
+            gel_geometry_id=gel_id,
+            face_frame=face_frame,
+            pad_spec=pad.PadSpec(),
+            optics=optics,
+            textures=textures,
+            smooth=smooth,
+            seed=seed,
+            side=side,
+        )
+    )
+    sensor.set_name(f"{side}_gelsight")
+    builder.Connect(plant.get_contact_results_output_port(), sensor.get_contact_results_input_port())
+    builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+    return sensor
