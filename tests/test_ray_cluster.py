@@ -1,20 +1,24 @@
 """The Ray backend on a cluster of several nodes started on this machine (ray.cluster_utils.Cluster:
 a head without CPUs, so every task runs on one of two worker nodes of one CPU each), joined with
 --ray-address as a real cluster is: the same dataset and the same Table 2 trials as the local
-backend, no worker writing into the driver's folders, and a worker killed mid-shard retried
-without a duplicate.
+backend, no worker writing into the driver's folders, a GelSight sensor file that only the
+driver has, and a worker killed mid-shard retried without a duplicate.
 
 The worker nodes see the filesystem through a guard (a sitecustomize.py on their PYTHONPATH, read
 by every Python process they start): any attempt of theirs to create, open for writing, rename or
 remove a file under the driver's output folder raises, so a task that wrote its results where the
 driver keeps them (as the shards once were) fails the test instead of passing on a shared disk.
+The guard also refuses them any opening of a file in the driver's private folder, even to read:
+what the driver keeps there (a sensor file) lies on its disk only, as on a cluster.
 """
 
 import functools
 import json
 import os
 import textwrap
+from pathlib import Path
 
+import h5py
 import pytest
 
 ray = pytest.importorskip("ray")
@@ -27,30 +31,38 @@ from drake_grasp import storage  # noqa: E402
 from drake_grasp.cli import main  # noqa: E402
 from drake_grasp.collection.runner import CollectionPlan, collect  # noqa: E402
 from drake_grasp.dataset import Dataset  # noqa: E402
-from drake_grasp.dataset.schema import read_manifest  # noqa: E402
+from drake_grasp.dataset.schema import read_manifest, shard_sensor_models  # noqa: E402
 from drake_grasp.objects import catalog  # noqa: E402
 from drake_grasp.pool import CRASH_ONCE, Backend, run_tasks  # noqa: E402
+from drake_grasp.scenario import Scenario, load_scenario  # noqa: E402
+from drake_grasp.sensor_models import gelsight_sensor_version  # noqa: E402
 from studies.reproduction.digest import collection_digest, table2_digest  # noqa: E402
 
+SENSOR_FILES = Path(__file__).resolve().parents[1] / "drake_grasp" / "gelsight" / "sensors"
 FORBIDDEN = "DRAKE_GRASP_TEST_DRIVER_FOLDER"
+PRIVATE = "DRAKE_GRASP_TEST_DRIVER_PRIVATE"
 GUARD = f'''
 import os
 import sys
 
 _FOLDER = os.path.realpath(os.environ["{FORBIDDEN}"])
+_PRIVATE = os.path.realpath(os.environ["{PRIVATE}"])
 _WRITE_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_APPEND | os.O_TRUNC
 
 
-def _inside(path):
+def _inside(path, folder=_FOLDER):
     if isinstance(path, int):
         return False  # a file descriptor: its opening was checked
     path = os.path.realpath(os.fsdecode(path))
-    return path == _FOLDER or path.startswith(_FOLDER + os.sep)
+    return path == folder or path.startswith(folder + os.sep)
 
 
 def _guard(event, args):
     if event == "open":
         path, mode, flags = args
+        if path is not None and _inside(path, _PRIVATE):
+            raise PermissionError(f"test guard: a Ray worker ({{os.getpid()}}) opened the driver's private file "
+                                  f"{{path}}")
         writing = (isinstance(mode, str) and any(c in mode for c in "wax+")) or bool((flags or 0) & _WRITE_FLAGS)
         paths = [path] if writing else []
     elif event in ("os.rename", "os.link", "os.symlink"):
@@ -81,6 +93,12 @@ def driver_folder(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def private_folder(tmp_path_factory):
+    """What only the driver's disk holds: the workers may not even read in it."""
+    return tmp_path_factory.mktemp("driver_private")
+
+
+@pytest.fixture(scope="module")
 def crash_folder(tmp_path_factory):
     """The CRASH_ONCE marker folder, disarmed (its one crash already claimed) until a test arms it."""
     folder = tmp_path_factory.mktemp("crash")
@@ -89,11 +107,11 @@ def crash_folder(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory, driver_folder, crash_folder):
+def cluster(tmp_path_factory, driver_folder, private_folder, crash_folder):
     hooks = tmp_path_factory.mktemp("worker_hooks")
     (hooks / "sitecustomize.py").write_text(textwrap.dedent(GUARD))
     env = {"PYTHONPATH": os.pathsep.join([str(hooks), os.environ.get("PYTHONPATH", "")]),
-           FORBIDDEN: str(driver_folder), CRASH_ONCE: str(crash_folder)}
+           FORBIDDEN: str(driver_folder), PRIVATE: str(private_folder), CRASH_ONCE: str(crash_folder)}
     if ray.is_initialized():
         ray.shutdown()
     nodes = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "object_store_memory": 100 << 20})
@@ -126,12 +144,16 @@ def _collect_command(plan, out, fast_scenario_file, address):
             "--out", str(out), "--no-progress", "--backend", "ray", "--ray-address", address]
 
 
-def test_the_guard_stops_a_worker_writing_into_the_drivers_folder(cluster, driver_folder):
+def test_the_guard_stops_a_worker_writing_into_the_drivers_folder(cluster, driver_folder, private_folder):
     target = driver_folder / "guard-check" / "written-by-a-worker.txt"
     write = functools.partial(storage.write_text, text="a worker's result")
     with pytest.raises(Exception, match="test guard: a Ray worker"):
         list(run_tasks(write, [str(target)], workers=1, backend=Backend("ray", cluster.address)))
     assert not target.exists()
+    secret = private_folder / "guard-check.txt"
+    secret.write_text("the driver's own")
+    with pytest.raises(Exception, match="test guard: a Ray worker .* opened the driver's private file"):
+        list(run_tasks(Path.read_text, [secret], workers=1, backend=Backend("ray", cluster.address)))
     assert ray.cluster_resources().get("CPU") == 2  # two worker nodes joined through the address
 
 
@@ -150,6 +172,28 @@ def test_a_collection_on_the_cluster_is_the_local_one_and_only_the_driver_writes
     assert main(_collect_command(plan, out, fast_scenario_file, cluster.address)) == 0
     assert "shard-000001.h5: shard corrupted or truncated" in capsys.readouterr().out
     assert collection_digest(out) == collection_digest(local_dataset)
+
+
+def test_a_sensor_file_only_the_driver_has_travels_to_the_workers_by_content(
+        cluster, driver_folder, private_folder, fast_scenario_yaml):
+    from pydrake.common.yaml import yaml_dump_typed
+
+    sensor = private_folder / "my-gelsight.yaml"  # a calibrated sensor (drake-grasp gelsight calibrate --out FILE)
+    sensor.write_bytes((SENSOR_FILES / "taxim_ball_4mm.yaml").read_bytes())
+    scenario = load_scenario(data=fast_scenario_yaml)
+    for gel in scenario.gelsights.values():
+        gel.sensor = str(sensor)
+    plan = CollectionPlan(object_ids=_rigid_objects(1), trials=2, seed=11, shard_size=1,
+                          scenario_yaml=yaml_dump_typed(scenario, schema=Scenario))
+    local, on_ray = driver_folder / "sensor-local", driver_folder / "sensor-ray"
+    collect(local, plan, workers=1, progress=False)
+    collect(on_ray, plan, backend=Backend("ray", cluster.address), progress=False)  # the guard: no worker reads it
+    assert collection_digest(on_ray) == collection_digest(local)
+    recorded = read_manifest(on_ray)["shards"]
+    for entry in recorded.values():  # "file:<its SHA-256 prefix>", as the driver's own shards say
+        with h5py.File(on_ray / entry["file"], "r") as f:
+            assert shard_sensor_models(f)["gelsight_optics"] == gelsight_sensor_version(str(sensor))
+    assert read_manifest(on_ray)["scenario_yaml"] == plan.scenario_yaml  # the path, for replay on this machine
 
 
 def test_a_worker_killed_mid_shard_is_retried_and_its_shard_kept_once(
@@ -183,6 +227,28 @@ def test_table2_on_the_cluster_gives_the_local_trials(cluster, tiny_tactile_visi
     # The model's scores came from its checkpoint's bytes sent to the workers.
     outcomes = [json.loads(line) for line in (on_ray / "tactile_vision" / "trials.jsonl").read_text().splitlines()]
     assert all(0.0 <= score <= 1.0 for o in outcomes for score in o["scores"]) and outcomes
+
+
+def test_table2_with_a_sensor_file_only_the_driver_has_gives_the_local_trials(
+        cluster, tiny_tactile_vision_run, driver_folder, private_folder, fast_scenario_yaml):
+    from pydrake.common.yaml import yaml_dump_typed
+
+    sensor = private_folder / "table2-gelsight.yaml"
+    sensor.write_bytes((SENSOR_FILES / "taxim_ball_4mm.yaml").read_bytes())
+    scenario = load_scenario(data=fast_scenario_yaml)
+    for gel in scenario.gelsights.values():
+        gel.sensor = str(sensor)
+    scenario_file = driver_folder / "table2-sensor-scenario.yaml"
+    scenario_file.write_text(yaml_dump_typed(scenario, schema=Scenario))
+    _, tiny_model = tiny_tactile_vision_run  # trained on the hand-set sensor's images: mixed on purpose
+    common = ["table2", "--models", str(tiny_model), "--objects", _rigid_objects(1)[0], "--trials-per-object", "1",
+              "--max-attempts", "2", "--threshold", "0.5", "--seed", "4", "--scenario", str(scenario_file),
+              "--allow-mixed-sensors", "--no-progress"]
+    local, on_ray = driver_folder / "table2-sensor-local", driver_folder / "table2-sensor-ray"
+    assert main(common + ["--out", str(local), "--workers", "1"]) == 0
+    # The guard: a worker that opened the sensor file at its path would fail the evaluation.
+    assert main(common + ["--out", str(on_ray), "--backend", "ray", "--ray-address", cluster.address]) == 0
+    assert table2_digest(on_ray) == table2_digest(local)
 
 
 def test_table1_on_the_cluster_trains_each_run_on_a_node_and_gives_the_local_table(cluster, driver_folder, capsys):

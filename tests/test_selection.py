@@ -16,6 +16,7 @@ import torchvision  # noqa: F401
 
 from drake_grasp.collection.perception import CylinderFit
 from drake_grasp.collection.planner import XY_SIGMA_M
+from drake_grasp.collection.portable import portable
 from drake_grasp.controllers import Mode
 from drake_grasp.motion import REST_POSITIONS
 from drake_grasp.objects import catalog
@@ -363,7 +364,6 @@ def test_the_paper_rule_thresholds_the_plain_sigmoid(tiny_tactile_vision_run):
     another scheme (its own folder and identity), and says so in its label; the calibrated scheme's
     identity is what it was before the rule existed, so finished evaluations are still reused."""
     from drake_grasp.pool import worker_state
-    from drake_grasp.scenario import load_scenario
     from drake_grasp.selection.runner import Scheme, _scorer
     from drake_grasp.selection.table2 import label
     from training.checkpoint import read_meta, temperature
@@ -389,10 +389,10 @@ def test_the_paper_rule_thresholds_the_plain_sigmoid(tiny_tactile_vision_run):
             asked.append(calibrated)
             return CHECKPOINTS.load(checkpoint, device, None, sensors, calibrated=calibrated)
 
-    scenario = load_scenario()
+    sensors = portable("").sensor_models  # the default scenario's
     worker_state("evaluation").pop("scorers", None)  # scorers earlier tests loaded in this process
     for rule in ("calibrated", "raw"):
-        _scorer(Scheme(str(run), probability=rule, loader=Recording()), scenario)
+        _scorer(Scheme(str(run), probability=rule, loader=Recording()), sensors)
     assert asked == [True, False]
     # And the checkpoint loader gives the plain sigmoid a temperature of 1.
     path = CHECKPOINTS.checkpoint(str(run))

@@ -98,11 +98,13 @@ def test_the_commands_take_the_override():
 def test_the_loop_checks_a_network_against_the_sensors_of_the_scenario_it_sees(tmp_path):
     # A study run with a calibrated GelSight trains on that sensor's images and evaluates in its
     # scenario: the check is against that scenario's sensors, not the default one's.
+    from drake_grasp.collection.portable import portable
     from drake_grasp.scenario import gelsight_sensors, load_scenario
     from drake_grasp.selection import runner
 
-    scenario = load_scenario(data="gelsights:\n  gelsight_left: {sensor: taxim-ball-4mm}\n"
-                                  "  gelsight_right: {sensor: taxim-ball-4mm}\n")
+    scenario_yaml = ("gelsights:\n  gelsight_left: {sensor: taxim-ball-4mm}\n"
+                     "  gelsight_right: {sensor: taxim-ball-4mm}\n")
+    scenario = load_scenario(data=scenario_yaml)
     calibrated = sensor_models.current(gelsight_sensors(scenario))
     assert calibrated != sensor_models.current()
     meta = {"sensor_models": calibrated}
@@ -124,5 +126,7 @@ def test_the_loop_checks_a_network_against_the_sensors_of_the_scenario_it_sees(t
             return object()
 
     (tmp_path / "run-calibrated").write_bytes(b"")
-    runner._scorer(runner.Scheme(str(tmp_path / "run-calibrated"), loader=Loader()), scenario)
+    # What the tasks carry of the scenario (runner.tasks_for) records its sensors, as the worker checks them.
+    runner._scorer(runner.Scheme(str(tmp_path / "run-calibrated"), loader=Loader()),
+                   portable(scenario_yaml).sensor_models)
     assert seen == [calibrated]

@@ -18,6 +18,7 @@ from tqdm import tqdm
 from drake_grasp import modalities
 from drake_grasp.collection.figures import tile, to_bgr
 from drake_grasp.dataset import Dataset
+from drake_grasp.locking import output_lock
 
 # The per-trial numbers a dataset may hold (drake_grasp/dataset/schema.py), in reading order.
 SCALAR_FIELDS = ("trial_index", "trial_seed", "object_id", "valid", "invalid_reason", "label", "gripper_width_tb",
@@ -155,13 +156,17 @@ def export_dataset(directory, out, *, fmt: str, trials=None, progress: bool = Fa
     """Writes `trials` (default all) under `out`: per trial a folder of PNGs (colour and tactile
     as they are, depth as 16-bit mm, pressure colour-mapped) or one .npz of every stored array at
     its stored dtype (keys as in the dataset, "rgb/ta"); and trials.csv (the numbers, one row per
-    trial) and export.json (what was written, the source's manifest notes). Returns export.json."""
+    trial) and export.json (what was written, the source's manifest notes). Returns export.json.
+    Holds `out`'s lock (drake_grasp/locking.py), as collect does: a second writer is refused."""
     if fmt not in FORMATS:
         raise ValueError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     store = Dataset(directory)
     trials = list(range(len(store))) if trials is None else list(trials)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with output_lock(out, "dataset export"):
+        return _export(directory, store, Path(out), fmt, trials, progress)
+
+
+def _export(directory, store: Dataset, out: Path, fmt: str, trials: list, progress: bool) -> dict:
     keys = image_keys(store)
     rows = []
     for index in tqdm(trials, desc=f"export {fmt}", disable=not progress, unit="trial"):

@@ -8,6 +8,7 @@ import numpy as np
 
 from drake_grasp import modalities
 from drake_grasp.dataset import Dataset
+from drake_grasp.locking import output_lock
 from drake_grasp.modalities import SNAPSHOTS
 from drake_grasp.storage import write_png
 
@@ -64,16 +65,20 @@ def grasp_summary(theta) -> str:
 
 
 def render_trial(directory, index: int, out) -> list:
-    """Writes the trial's images under `out`; returns the paths written."""
+    """Writes the trial's images under `out` (holding its lock, drake_grasp/locking.py, as every
+    writer of an output folder does); returns the paths written."""
     dataset = Dataset(directory)
     if not 0 <= index < len(dataset):
         raise ValueError(f"{directory} has trials 0..{len(dataset) - 1}; there is no trial {index}")
+    with output_lock(out, "render"):
+        return _render_trial(dataset, index, Path(out))
+
+
+def _render_trial(dataset: Dataset, index: int, out: Path) -> list:
     keys = [key for name in dataset.modalities() if modalities.get(name).is_image
             for key in modalities.get(name).keys()]
     keys += ["label", "object_id", "theta"]
     data = dataset.read(index, keys)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     files = []
     for key in keys[:-3]:
         path = out / f"trial{index}_{key.replace('/', '_')}.png"

@@ -26,6 +26,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from drake_grasp import __version__, sensor_models, storage
+from drake_grasp.collection.portable import PortableScenario, portable
 from drake_grasp.collection.trial import CollectionWorld, TrialSpec, object_description
 from drake_grasp.collection.wear import gel_generations
 from drake_grasp.dataset.schema import (
@@ -98,10 +99,13 @@ class CollectionPlan:
     def identity(self) -> dict:
         """What a resumed run must agree on (trial count may grow: more trials extend it), the
         sensor models included: one dataset never mixes shards of two versions."""
-        scenario_hash = hashlib.sha256(self.scenario_yaml.encode()).hexdigest()[:16]
         return {"object_ids": list(self.object_ids), "seed": self.seed, "shard_size": self.shard_size,
-                "scenario_hash": scenario_hash, "software_version": __version__,
+                "scenario_hash": self.scenario_hash(), "software_version": __version__,
                 SENSOR_MODELS_ATTR: self.sensor_models()}
+
+    def scenario_hash(self) -> str:
+        """Of the scenario's text (it reads no sensor file: a worker computes it too)."""
+        return hashlib.sha256(self.scenario_yaml.encode()).hexdigest()[:16]
 
     def sensor_models(self) -> dict:
         """What the scenario's sensors record (drake_grasp/sensor_models.py): its GelSight sensor included."""
@@ -109,31 +113,35 @@ class CollectionPlan:
         return sensor_models.current(gelsight_sensors(scenario))
 
 
-def scenario_for(plan: CollectionPlan, object_id: str):
-    """The scenario the plan simulates `object_id` in."""
-    scenario = load_scenario(data=plan.scenario_yaml) if plan.scenario_yaml else load_scenario()
+def scenario_for(plan: CollectionPlan, object_id: str, scenario_yaml: str | None = None):
+    """The scenario the plan simulates `object_id` in; `scenario_yaml`: the plan's, as a task carries
+    it (portable.py)."""
+    scenario_yaml = plan.scenario_yaml if scenario_yaml is None else scenario_yaml
+    scenario = load_scenario(data=scenario_yaml) if scenario_yaml else load_scenario()
     scenario.object = dc.replace(scenario.object, catalog_id=object_id, file="")
     return scenario
 
 
 # ---- worker side -------------------------------------------------------------------------
 
-def _world_for(plan: CollectionPlan, object_id: str):
+def _world_for(plan: CollectionPlan, object_id: str, scenario_yaml: str):
     """This process's station for the object: built once per object, reused by its shards."""
     state = worker_state("collection")
     if state.get("object_id") != object_id:
-        scenario = scenario_for(plan, object_id)
+        scenario = scenario_for(plan, object_id, scenario_yaml)
         state["world"] = CollectionWorld(scenario, object_description(scenario))
         state["object_id"] = object_id
     return state["world"]
 
 
-def simulate_shard(plan: CollectionPlan, shard: int) -> tuple:
+def simulate_shard(plan: CollectionPlan, shard: int, sent: PortableScenario | None = None) -> tuple:
     """Simulates one shard's trials; returns (its manifest entry, its HDF5 file's bytes). It
     writes nothing: on a cluster this runs on a node with its own disk, and the collector alone
-    writes the dataset (write_shard_entry)."""
+    writes the dataset (write_shard_entry). `sent`: the plan's scenario as the collector read it
+    (portable.py: a sensor file's content, not its path); default: read here."""
+    sent = sent or portable(plan.scenario_yaml)
     trials = plan.shard_trials(shard)
-    world = _world_for(plan, plan.object_for_trial(trials.start))
+    world = _world_for(plan, plan.object_for_trial(trials.start), sent.scenario_yaml)
     records = []
     for i in trials:
         exit_if_orphaned()  # the collector was killed: stop rather than simulate for nobody
@@ -143,7 +151,7 @@ def simulate_shard(plan: CollectionPlan, shard: int) -> tuple:
         records.append(record)
         report((record.valid, record.label))
     attrs = {"software_version": __version__, "dataset_seed": plan.seed, "first_trial": trials.start,
-             "scenario_hash": plan.identity()["scenario_hash"], SENSOR_MODELS_ATTR: plan.sensor_models()}
+             "scenario_hash": plan.scenario_hash(), SENSOR_MODELS_ATTR: sent.sensor_models}
     encode_start = time.perf_counter()
     data = shard_bytes(records, image_shapes=world.image_shapes(), attrs=attrs)
     entry = {"file": f"shard-{shard:06d}.h5", "first": trials.start, "count": len(trials),
@@ -156,8 +164,8 @@ def simulate_shard(plan: CollectionPlan, shard: int) -> tuple:
 
 
 def _simulate_shard_task(args):
-    plan, shard = args
-    return (shard, *simulate_shard(plan, shard))
+    plan, shard, sent = args
+    return (shard, *simulate_shard(plan, shard, sent))
 
 
 # ---- collector side ----------------------------------------------------------------------
@@ -224,7 +232,8 @@ def _collect(out_dir: Path, plan: CollectionPlan, *, workers, backend, progress)
     done_trials = sum(e["count"] for e in manifest["shards"].values())
     bar = _Progress(total=plan.trials, initial=done_trials, enabled=progress)
     retried = {}
-    results = run_tasks(_simulate_shard_task, [(plan, shard) for shard in todo], workers=workers,
+    sent = portable(plan.scenario_yaml)  # read here: a worker's node may not have the scenario's sensor file
+    results = run_tasks(_simulate_shard_task, [(plan, shard, sent) for shard in todo], workers=workers,
                         progress=bar.put, backend=backend,
                         retried=lambda index, attempts: retried.__setitem__(todo[index], attempts))
     try:

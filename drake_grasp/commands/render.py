@@ -17,6 +17,7 @@ import numpy as np
 
 from drake_grasp.commands import command_parser
 from drake_grasp.commands.options import add_option
+from drake_grasp.locking import output_lock
 
 # What the commands run is imported inside them: the CLI imports every command module to build
 # its parser, and `drake-grasp --help` should not wait for pydrake and the object library.
@@ -127,33 +128,15 @@ def render_probe(
     object_model=None,
 ) -> dict:
     """Build the probe scene, press, write the PNGs and return the figures (SI units)."""
-    from drake_grasp.gelsight import pad
     from drake_grasp.gelsight.optics import OpticsConfig
-    from drake_grasp.gelsight.probe import ProbeSpec, build_probe_scene
-    from drake_grasp.gelsight.texture import SurfaceTexture
+    from drake_grasp.gelsight.probe import build_probe_scene
 
-    if depth_m is not None and not 0 < depth_m < pad.GEL_THICKNESS_M:
-        raise ValueError(f"--depth must be in (0, {pad.GEL_THICKNESS_M}) m (the gel thickness), got {depth_m}")
-    texture = None
-    if probe == "textured-plate":
-        texture = SurfaceTexture("ridges", texture_period_m, texture_amplitude_m, direction=(1.0, 0.0, 0.0))
-    spec = ProbeSpec(probe, radius_m, resolution_hint_m, texture, object_model)
-    optics = OpticsConfig().with_resolution(*size)
-    scene = build_probe_scene(probe=spec, optics=optics, seed=seed, side=side)
-    sensor, context = scene.sensor, scene.sensor_context
-    sensor.set_gel_generation(context, generation)
-    sensor.set_snapshot_index(context, snapshot)
-    if force_n is not None:
-        depth_m = scene.find_depth_for_force(force_n)
-    elif depth_m is None:
-        depth_m = 5e-4
-    scene.set_depth(depth_m)
-    frame = sensor.frame(context)
-    no_contact = sensor.renderer(generation).no_contact_image(snapshot)
-
+    _check_depth(depth_m)
+    spec = _probe_spec(probe, radius_m, resolution_hint_m, texture_period_m, texture_amplitude_m, object_model)
+    scene = build_probe_scene(probe=spec, optics=OpticsConfig().with_resolution(*size), seed=seed, side=side)
+    depth_m, frame, no_contact = _press(scene, depth_m, force_n, generation, snapshot)
     name = f"{probe if object_model is None else object_model.object_id}_{side}"
     files = _write_pngs(Path(out_dir), name, frame, no_contact)
-    pixel_area = (pad.FACE_LENGTH_M / size[1]) * (pad.FACE_WIDTH_M / size[0])
     result = {
         "probe": probe,
         **({"object_id": object_model.object_id} if object_model is not None else {"radius_m": radius_m}),
@@ -162,11 +145,7 @@ def render_probe(
         "seed": seed,
         "generation": generation,
         "size": list(size),
-        "contact_area_m2": frame.contact_area_m2,
-        "normal_force_n": frame.normal_force_n,
-        "pressure_integral_n": float(frame.pressure_pa.sum(dtype=float) * pixel_area),
-        "max_pressure_pa": float(frame.pressure_pa.max()),
-        "max_indentation_m": float(frame.indentation_m.max()),
+        **_frame_figures(frame, size),
         "files": files,
     }
     if probe in ("sphere", "cylinder"):
@@ -176,16 +155,62 @@ def render_probe(
     return result
 
 
+def _check_depth(depth_m) -> None:
+    from drake_grasp.gelsight import pad
+
+    if depth_m is not None and not 0 < depth_m < pad.GEL_THICKNESS_M:
+        raise ValueError(f"--depth must be in (0, {pad.GEL_THICKNESS_M}) m (the gel thickness), got {depth_m}")
+
+
+def _probe_spec(probe, radius_m, resolution_hint_m, texture_period_m, texture_amplitude_m, object_model):
+    """The ProbeSpec of the options: a textured plate carries ridges along x of the given period and height."""
+    from drake_grasp.gelsight.probe import ProbeSpec
+    from drake_grasp.gelsight.texture import SurfaceTexture
+
+    texture = None
+    if probe == "textured-plate":
+        texture = SurfaceTexture("ridges", texture_period_m, texture_amplitude_m, direction=(1.0, 0.0, 0.0))
+    return ProbeSpec(probe, radius_m, resolution_hint_m, texture, object_model)
+
+
+def _press(scene, depth_m, force_n, generation, snapshot):
+    """(depth, frame, no-contact image): the probe pressed to depth_m, or with force_n (default 0.5 mm)."""
+    sensor, context = scene.sensor, scene.sensor_context
+    sensor.set_gel_generation(context, generation)
+    sensor.set_snapshot_index(context, snapshot)
+    if force_n is not None:
+        depth_m = scene.find_depth_for_force(force_n)
+    elif depth_m is None:
+        depth_m = 5e-4
+    scene.set_depth(depth_m)
+    frame = sensor.frame(context)
+    return depth_m, frame, sensor.renderer(generation).no_contact_image(snapshot)
+
+
+def _frame_figures(frame, size) -> dict:
+    """The frame's contact figures (SI units), the pressure integrated over the face's pixels."""
+    from drake_grasp.gelsight import pad
+
+    pixel_area = (pad.FACE_LENGTH_M / size[1]) * (pad.FACE_WIDTH_M / size[0])
+    return {
+        "contact_area_m2": frame.contact_area_m2,
+        "normal_force_n": frame.normal_force_n,
+        "pressure_integral_n": float(frame.pressure_pa.sum(dtype=float) * pixel_area),
+        "max_pressure_pa": float(frame.pressure_pa.max()),
+        "max_indentation_m": float(frame.indentation_m.max()),
+    }
+
+
 def _write_pngs(out_dir: Path, name: str, frame, no_contact) -> list:
     from drake_grasp.gelsight.views import tactile_views
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     files = []
-    for suffix, image_bgr in tactile_views(frame.rgb, no_contact, frame.pressure_pa).items():
-        path = out_dir / f"{name}_{suffix}.png"
-        if not cv2.imwrite(str(path), image_bgr):
-            raise RuntimeError(f"could not write {path}")
-        files.append(str(path))
+    with output_lock(out_dir, "render"):  # one writer per folder, as collect (drake_grasp/locking.py)
+        for suffix, image_bgr in tactile_views(frame.rgb, no_contact, frame.pressure_pa).items():
+            path = out_dir / f"{name}_{suffix}.png"
+            if not cv2.imwrite(str(path), image_bgr):
+                raise RuntimeError(f"could not write {path}")
+            files.append(str(path))
     return files
 
 

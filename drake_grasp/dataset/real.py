@@ -43,6 +43,7 @@ from drake_grasp.dataset.schema import (
     write_manifest,
     write_shard,
 )
+from drake_grasp.locking import output_lock
 from drake_grasp.modalities import SNAPSHOTS
 
 SOURCE = "calandra_corl2017"
@@ -120,16 +121,20 @@ def _record(index: int, origin: dict, object_name: str, label, images: dict, pro
 def import_real(paths, out, *, shard_size: int = DEFAULT_SHARD_SIZE, max_width: int | None = None,
                 progress=None) -> dict:
     """Imports the real trials of `paths` (in the order given, each file's in its order) into a
-    new dataset folder `out`; returns its manifest. `progress(done, total)` is called per trial."""
+    new dataset folder `out` (holding its lock, drake_grasp/locking.py, as collect does); returns
+    its manifest. `progress(done, total)` is called per trial."""
     paths = [Path(p) for p in paths]
-    out = Path(out)
-    if (out / MANIFEST).is_file():
-        raise DatasetError(f"{out} already holds a dataset; import into a new folder")
     missing = [str(p) for p in paths if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"no such file: {', '.join(missing)}")
+    with output_lock(out, "dataset import-real"):
+        return _import(paths, Path(out), shard_size, max_width, progress)
+
+
+def _import(paths: list, out: Path, shard_size: int, max_width: int | None, progress) -> dict:
+    if (out / MANIFEST).is_file():
+        raise DatasetError(f"{out} already holds a dataset; import into a new folder")
     total = sum(count_trials(p) for p in paths)  # opens each file's list only: cheap
-    out.mkdir(parents=True, exist_ok=True)
     manifest = {"source": SOURCE, "source_files": [p.name for p in paths], "lacks": LACKS,
                 "absent_modalities": list(ABSENT_MODALITIES), "trials": total, "shard_size": shard_size,
                 "schema_version": SCHEMA_VERSION, "software_version": __version__, "shards": {}}

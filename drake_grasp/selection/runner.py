@@ -27,11 +27,12 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from drake_grasp import __version__, sensor_models, storage
+from drake_grasp import __version__, storage
+from drake_grasp.collection.portable import PortableScenario, portable
 from drake_grasp.locking import output_lock
 from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, PROBABILITY_RULES, check_selection
 from drake_grasp.pool import Backend, exit_if_orphaned, run_tasks, worker_state
-from drake_grasp.scenario import gelsight_sensors, load_scenario, resolved_scenario_hash
+from drake_grasp.scenario import load_scenario, resolved_scenario_hash
 from drake_grasp.selection.proposers import PROPOSERS
 from drake_grasp.selection.scorer import ScorerLoader
 from drake_grasp.selection.world import EvalTrialSpec, EvaluationWorld
@@ -138,8 +139,11 @@ class EvaluationPlan:
                 "software_version": __version__}
 
 
-def scenario_for(plan: EvaluationPlan, object_id: str):
-    scenario = load_scenario(data=plan.scenario_yaml) if plan.scenario_yaml else load_scenario()
+def scenario_for(plan: EvaluationPlan, object_id: str, sent: PortableScenario | None = None):
+    """The scenario of `object_id`'s trials: the plan's, or the portable text the caller sent
+    (drake_grasp/collection/portable.py: no sensor file is opened on a worker)."""
+    text = sent.scenario_yaml if sent is not None else plan.scenario_yaml
+    scenario = load_scenario(data=text) if text else load_scenario()
     scenario.object = dc.replace(scenario.object, catalog_id=object_id, file="")
     return scenario
 
@@ -155,14 +159,14 @@ def _init_worker(threads: int, checkpoints: dict | None = None):
     cv2.setNumThreads(threads)
 
 
-def _scorer(scheme: Scheme, scenario):
+def _scorer(scheme: Scheme, sensors: dict):
     """The scheme's model, checked against the sensors of the scenario it will see (a study run
-    with a calibrated GelSight evaluates networks trained on that sensor's images)."""
+    with a calibrated GelSight evaluates networks trained on that sensor's images). `sensors`: the
+    sensor-model record of the scenario as given (PortableScenario.sensor_models)."""
     if scheme.is_baseline:
         return None
     state = worker_state("evaluation")
     scorers = state.setdefault("scorers", {})
-    sensors = sensor_models.current(gelsight_sensors(scenario))
     key = (scheme.model, json.dumps(sensors, sort_keys=True), scheme.probability)
     if key not in scorers:
         scorers[key] = scheme.loader.load(_checkpoint_here(scheme, state.get("checkpoints", {})),
@@ -183,12 +187,12 @@ def _checkpoint_here(scheme: Scheme, sent: dict) -> Path:
     return path
 
 
-def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, meshcat=None):
+def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, sent: PortableScenario, meshcat=None):
     state = worker_state("evaluation")
     key = (object_id, scheme, plan.scenario_yaml)
     if state.get("key") != key or meshcat is not None:
-        scenario = scenario_for(plan, object_id)
-        scorer = _scorer(scheme, scenario)
+        scenario = scenario_for(plan, object_id, sent)
+        scorer = _scorer(scheme, sent.sensor_models)
         state["world"] = EvaluationWorld(scenario, scorer=scorer,
                                          proposer=scheme.proposer, threshold=scheme.threshold,
                                          max_attempts=scheme.max_attempts, reobserve=scheme.reobserve,
@@ -199,9 +203,11 @@ def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, meshcat=None):
     return state["world"]
 
 
-def run_task(plan: EvaluationPlan, scheme: Scheme, object_id: str, trials, meshcat=None) -> list:
-    """The outcomes (as dicts) of `trials` of `object_id`."""
-    world = _world(plan, scheme, object_id, meshcat)
+def run_task(plan: EvaluationPlan, scheme: Scheme, object_id: str, trials, sent: PortableScenario | None = None,
+             meshcat=None) -> list:
+    """The outcomes (as dicts) of `trials` of `object_id`; `sent`: the plan's scenario as
+    portable(plan.scenario_yaml) gives it (computed here when not given)."""
+    world = _world(plan, scheme, object_id, sent or portable(plan.scenario_yaml), meshcat)
     specs = plan.specs(object_id)
     outcomes = []
     for t in trials:
@@ -217,10 +223,14 @@ def _run_task(args, meshcat=None):
 # ---- the parent --------------------------------------------------------------------------
 
 def tasks_for(plan: EvaluationPlan, scheme: Scheme, chunk: int = DEFAULT_CHUNK) -> list:
+    """(plan, scheme, object id, trials, portable scenario) per chunk of an object's trials: the
+    scenario's sensor files are read here, once, and travel as content (a Ray node has its own disk)."""
+    sent = portable(plan.scenario_yaml)
     tasks = []
     for object_id in plan.object_ids:
         for first in range(0, plan.trials_per_object, chunk):
-            tasks.append((plan, scheme, object_id, list(range(first, min(plan.trials_per_object, first + chunk)))))
+            trials = list(range(first, min(plan.trials_per_object, first + chunk)))
+            tasks.append((plan, scheme, object_id, trials, sent))
     return tasks
 
 
@@ -258,7 +268,7 @@ def _evaluate(plan, scheme, out_dir: Path, *, workers, progress, meshcat, reuse,
     outcomes, retried = [], []
 
     def note_retry(index, attempts):  # a worker or node died under the task: its trials ran again, kept once
-        _, _, object_id, trials = tasks[index]
+        _, _, object_id, trials, _ = tasks[index]
         retried.append({"object_id": object_id, "trials": trials, "attempts": attempts})
         tqdm.write(f"{name}: trials {trials[0]}-{trials[-1]} of {object_id} were retried ({attempts} attempts: "
                    f"their first worker or node died); kept once")
