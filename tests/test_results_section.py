@@ -91,3 +91,16 @@ def test_the_study_command_names_every_option_that_changes_its_results(tmp_path)
                                          train_launcher=TrainLauncher("torchrun", nproc_per_node=2)))
     assert changed == (f"drake-grasp study --scale smoke --out {tmp_path.name} --train-config cpu --set train.epochs=1 "
                        "--train-launcher torchrun --nproc-per-node 2 --gelsight-sensor taxim-ball-4mm --workers 2")
+
+
+def test_the_commands_the_results_offer_name_the_study_folder_not_this_machines_path(tmp_path):
+    """A study section not run in the folder says how to run it, naming the folder as the study
+    command does (from its parent), so the README's generated block carries no machine path."""
+    from studies.reproduction import report
+
+    out = tmp_path / "runs" / "study-small"
+    for command in (report.learning_curves_command(out), report.ablations_command(out)):
+        assert str(tmp_path) not in command
+        assert "--data study-small/collect --out study-small/" in command
+    lines = report.ablations_section(out) + report.learning_curves_section(out)
+    assert not any(str(tmp_path) in line for line in lines) and any("study-small/collect" in line for line in lines)

@@ -358,8 +358,8 @@ def sweep_section(out: Path) -> list:
         lines += ["Measured on this study's collection by `studies/input_size_sweep.py` (its docstring "
                   "states the rule that picks the size):", "", table.read_text().strip(), ""]
     else:
-        lines += [f"Not run for this study: `python studies/input_size_sweep.py --data {out}/collect "
-                  f"--out {out}/{SWEEP_DIR} --sizes 64,96,128 --variants vision,depth --splits 2`, then "
+        lines += [f"Not run for this study: `python studies/input_size_sweep.py --data {in_study(out)}/collect "
+                  f"--out {in_study(out)}/{SWEEP_DIR} --sizes 64,96,128 --variants vision,depth --splits 2`, then "
                   f"`drake-grasp study ... --redo figures`, puts it here.", ""]
     return lines
 
@@ -373,12 +373,20 @@ def not_run(command: str) -> str:
     return f"Not run for this study: `{command}`, then `drake-grasp study ... --redo figures`, puts it here."
 
 
+def in_study(out: Path) -> str:
+    """The study folder as its commands name it: by its name, run from its parent (as
+    pipeline.study_command), not by this machine's path to it."""
+    return Path(out).name
+
+
 def learning_curves_command(out: Path) -> str:
-    return f"python studies/learning_curves.py --data {out}/collect --out {out}/{LEARNING_CURVES_DIR}"
+    study = in_study(out)
+    return f"python studies/learning_curves.py --data {study}/collect --out {study}/{LEARNING_CURVES_DIR}"
 
 
 def ablations_command(out: Path) -> str:
-    return f"python studies/ablations.py --data {out}/collect --out {out}/{ABLATIONS_DIR} [--coupled-data DIR]"
+    study = in_study(out)
+    return f"python studies/ablations.py --data {study}/collect --out {study}/{ABLATIONS_DIR} [--coupled-data DIR]"
 
 
 def learning_curves_section(out: Path) -> list:
@@ -425,7 +433,7 @@ def gelsight_calibration_section(out: Path) -> list:
     else:
         lines += ["Not run for this study (it needs real presses, which the project does not ship: "
                   "docs/contact-model.md, \"Calibrated sensor\"): `python studies/gelsight_calibration.py --presses "
-                  f"dataPack.npz --sensor drake_grasp/gelsight/sensors/taxim_ball_4mm.yaml --out {out}/"
+                  f"dataPack.npz --sensor drake_grasp/gelsight/sensors/taxim_ball_4mm.yaml --out {in_study(out)}/"
                   f"{GELSIGHT_CALIBRATION_DIR}`, then `drake-grasp study ... --redo figures`, puts it here.", ""]
     return lines
 
@@ -445,7 +453,7 @@ def write_report(out, context: dict) -> Path:
     table1, table2, statistics, dataset = read_results(out, context)
     stages = context["stages"]
     scale, machine = context["scale"], context["machine"]
-    command = context.get("command") or f"drake-grasp study --scale {scale['name']} --out {out}"
+    command = context.get("command") or f"drake-grasp study --scale {scale['name']} --out {in_study(out)}"
     lines = [f"# drake_grasp study, scale `{scale['name']}`", "",
              f"Command: `{command}`; written {time.strftime('%Y-%m-%d %H:%M')} by the code at commit "
              f"{machine.get('commit', 'unknown')} on {machine['cpus']} CPUs ({machine['platform']}"
