@@ -1,4 +1,5 @@
-"""Benchmark: what a time step costs when nothing touches (issue 29, item 1).
+"""Benchmark: what a time step costs when nothing touches (docs/decisions.md, "Collection speed: the
+profile and ending a still hold early (issue 16)", "A step with no contact at all").
 
     python benchmarks/bench_free_step.py [--object train-021-box-hard_plastic] [--steps 2000] [--mode hold|move]
     py-spy record --native --format raw -o free.txt -- python benchmarks/bench_free_step.py ...

@@ -53,9 +53,10 @@ SCALES = {
     # the small scale took the most that kept the study within 45 minutes then, 3 (36 pairs, 34
     # points detectable; docs/decisions.md, "Table 2 statistics and honest verdicts"). With 318
     # grasps it took 59 minutes on a clean clone at 187fd08. At 848 grasps, with Table 2 running
-    # every model under both probability rules, the measured rates (pipeline.py) give about 92
-    # minutes on 2 cores, collection and Table 2 about 41 each: no Table 2 size meets issue 15's
-    # 45 minutes (tests/test_study.py marks it).
+    # every model under both probability rules, the measured rates (pipeline.py) gave about 92
+    # minutes on 2 cores, and the whole study took 96 on a clean clone on 2026-12-25 (its
+    # collection sharing the cores with other work; docs/reproducibility.md, "Timings"): no
+    # Table 2 size meets issue 15's 45 minutes (tests/test_study.py marks it).
     "small": StudyScale(
         name="small", trials=848, shard_size=4, train_config="cpu", trials_per_object=3, max_attempts=25,
         summary=f"848 grasps (8 per training object), cpu training preset (frozen ImageNet EfficientNet-Lite0 "
