@@ -154,7 +154,7 @@ class GraspMachine(LeafSystem):
         - wsg_state
         - wsg_force
         - depth_image (only if the source observes the scene)
-        - success_probability (only with a judge)
+        - success_probability (only with a judge that reads it)
         output_ports:
         - arm_position
         - wsg_position
@@ -179,7 +179,7 @@ class GraspMachine(LeafSystem):
         if source.needs_depth:
             self._depth_port = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
         self._probability_port = None
-        if judge is not None:
+        if judge is not None and judge.reads_probability:
             self._probability_port = self.DeclareVectorInputPort("success_probability", 1)
         # The trial's seed words (the source turns them into random streams); [threshold, cap].
         self._trial_index = self.DeclareNumericParameter(BasicVector(np.zeros(source.seed_words)))
@@ -335,10 +335,13 @@ class GraspMachine(LeafSystem):
     def _rule(self, context, new: GraspState, t: float) -> Mode:
         """Tb: the judge's verdict on the closed grasp; lift it or let go."""
         score = None
-        if self._judge is not None:
+        if self._probability_port is not None:
             score = float(self._probability_port.Eval(context)[0])
         threshold, _ = self.judge_settings(context)
-        accepted = score is None or score >= threshold
+        if self._judge is not None and not self._judge.reads_probability:
+            accepted = len(new.attempts) == self._judge.lift_at  # scripted (plans.Judge)
+        else:
+            accepted = score is None or score >= threshold
         new.attempts = new.attempts + (Attempt(new.theta, score, accepted, t),)
         if accepted:
             new.trajectory = joint_trajectory([new.plan.q_grasp, new.plan.q_lift], t,

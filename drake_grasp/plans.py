@@ -79,13 +79,25 @@ class FixedGrasp:
 @dc.dataclass(frozen=True)
 class Judge:
     """Lift a closed grasp only if the success probability is at least `threshold`; give up
-    after `max_attempts` rejected closures (both defaults of context parameters)."""
+    after `max_attempts` rejected closures (both defaults of context parameters).
+
+    `lift_at`: a scripted verdict instead: release every closure before closure `lift_at`
+    (0-based) and lift that one, reading no probability (a regrasp trial of the collection
+    observes its first closure and lifts the adjusted one: collection/regrasp.py)."""
 
     threshold: float = DEFAULT_THRESHOLD
     max_attempts: int = DEFAULT_MAX_ATTEMPTS
+    lift_at: int | None = None
 
     def __post_init__(self):
         check_selection(self.threshold, self.max_attempts)
+        if self.lift_at is not None and not 0 <= self.lift_at < self.max_attempts:
+            raise ValueError(f"a scripted judge lifts a closure in [0, {self.max_attempts}), got {self.lift_at}")
+
+    @property
+    def reads_probability(self) -> bool:
+        """Whether the verdict reads the classifier's success probability (not scripted)."""
+        return self.lift_at is None
 
 
 def check_selection(threshold: float, max_attempts: int) -> None:

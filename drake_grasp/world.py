@@ -80,8 +80,8 @@ class GraspWorld:
         """source, judge: the grasp machine's parts (controllers.py); scorer: the model the
         classifier runs (required with a judge, else unused); simulate_transit: None takes the
         scenario's procedure.simulate_transit."""
-        if (judge is None) != (scorer is None):
-            raise ValueError("a judge needs a scorer to read, and a scorer a judge")
+        if (judge is not None and judge.reads_probability) != (scorer is not None):
+            raise ValueError("a judge that reads the success probability needs a scorer, and a scorer such a judge")
         self.station = build_station(scenario, meshcat=meshcat)
         self.simulate_transit = (scenario.procedure.simulate_transit if simulate_transit is None
                                  else simulate_transit)

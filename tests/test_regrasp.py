@@ -1,11 +1,10 @@
-"""Regrasp adjustments (drake_grasp/selection/regrasp.py, issue 32): applied in the gripper frame
+"""Regrasp adjustments (drake_grasp/adjustments.py, issue 32): applied in the gripper frame
 (hand-worked cases), and the choice of the best-rated adjustment on synthetic outcome models."""
 
 import numpy as np
 import pytest
 
-from drake_grasp.motion import top_down_rotation
-from drake_grasp.selection.regrasp import (
+from drake_grasp.adjustments import (
     AdjustmentRange,
     SearchSettings,
     apply_adjustment,
@@ -14,6 +13,7 @@ from drake_grasp.selection.regrasp import (
     gripper_rotation,
     sample_adjustments,
 )
+from drake_grasp.motion import top_down_rotation
 
 
 @pytest.mark.parametrize("phi", [0.0, 0.4, np.pi / 2, 2.9])

@@ -67,6 +67,12 @@ def apply_adjustment(theta, adjustment) -> np.ndarray:
     return adjusted
 
 
+def draw_adjustment(rng: np.random.Generator, span: AdjustmentRange = AdjustmentRange()) -> np.ndarray:
+    """One adjustment drawn uniformly within the range's half-widths (a regrasp trial's)."""
+    half = span.half_widths()
+    return rng.uniform(-half, half)
+
+
 def sample_adjustments(rng: np.random.Generator, count: int, span: AdjustmentRange = AdjustmentRange()) -> np.ndarray:
     """(count, 5) adjustments drawn uniformly within the range's half-widths; the first is no change,
     so the current grasp is always among the candidates."""
