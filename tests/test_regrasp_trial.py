@@ -51,3 +51,27 @@ def test_a_scripted_judge_reads_no_probability_and_lifts_a_closure_it_can_reach(
     assert not REGRASP_JUDGE.reads_probability and Judge().reads_probability
     with pytest.raises(ValueError, match=r"lifts a closure in \[0, 2\)"):
         Judge(max_attempts=2, lift_at=2)
+
+
+def test_a_regrasp_collection_stores_the_adjustment_and_pairs_with_the_plain_one(tmp_path, fast_scenario_yaml):
+    """Two regrasp trials round-trip through the dataset: the adjustment is a column, the first
+    grasp is the plain collection's trial by trial, and a plain run cannot resume the folder."""
+    from drake_grasp.collection.runner import CollectionPlan, collect
+    from drake_grasp.dataset import Dataset
+
+    object_id = _scenario(fast_scenario_yaml).object.catalog_id
+    plain = CollectionPlan(object_ids=(object_id,), trials=2, seed=7, shard_size=2, scenario_yaml=fast_scenario_yaml)
+    regrasp = dc.replace(plain, regrasp=True)
+    collect(tmp_path / "plain", plain, progress=False)
+    collect(tmp_path / "regrasp", regrasp, progress=False)
+    plain_data, regrasp_data = Dataset(tmp_path / "plain"), Dataset(tmp_path / "regrasp")
+    valid = regrasp_data.column("valid").astype(bool)
+    assert valid.any()
+    adjustments = regrasp_data.column("regrasp_adjustment")
+    assert adjustments.shape == (2, 5) and np.all(np.isfinite(adjustments[valid]))
+    assert np.all(np.abs(adjustments[valid]) <= AdjustmentRange().half_widths())
+    np.testing.assert_allclose(regrasp_data.column("theta")[valid], plain_data.column("theta")[valid])
+    with pytest.raises(KeyError):
+        plain_data.column("regrasp_adjustment")  # a single-grasp dataset has no such column
+    with pytest.raises(ValueError, match="regrasp"):
+        collect(tmp_path / "regrasp", dc.replace(plain, trials=3), progress=False)

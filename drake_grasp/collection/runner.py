@@ -53,6 +53,7 @@ class CollectionPlan:
     seed: int = 0
     shard_size: int = DEFAULT_SHARD_SIZE
     scenario_yaml: str = ""  # the scenario, as yaml_dump_typed wrote it ("" = defaults)
+    regrasp: bool = False  # regrasp trials (collection/regrasp.py) instead of single grasps
 
     def __post_init__(self):
         if self.trials <= 0:
@@ -99,9 +100,11 @@ class CollectionPlan:
     def identity(self) -> dict:
         """What a resumed run must agree on (trial count may grow: more trials extend it), the
         sensor models included: one dataset never mixes shards of two versions."""
-        return {"object_ids": list(self.object_ids), "seed": self.seed, "shard_size": self.shard_size,
-                "scenario_hash": self.scenario_hash(), "software_version": __version__,
-                SENSOR_MODELS_ATTR: self.sensor_models()}
+        identity = {"object_ids": list(self.object_ids), "seed": self.seed, "shard_size": self.shard_size,
+                    "scenario_hash": self.scenario_hash(), "software_version": __version__,
+                    SENSOR_MODELS_ATTR: self.sensor_models()}
+        # Only a regrasp collection says so: the identity of every single-grasp dataset stays as it was.
+        return {**identity, "regrasp": True} if self.regrasp else identity
 
     def scenario_hash(self) -> str:
         """Of the scenario's text (it reads no sensor file: a worker computes it too)."""
@@ -127,10 +130,10 @@ def scenario_for(plan: CollectionPlan, object_id: str, scenario_yaml: str | None
 def _world_for(plan: CollectionPlan, object_id: str, scenario_yaml: str):
     """This process's station for the object: built once per object, reused by its shards."""
     state = worker_state("collection")
-    if state.get("object_id") != object_id:
+    if state.get("object_id") != (object_id, plan.regrasp):
         scenario = scenario_for(plan, object_id, scenario_yaml)
-        state["world"] = CollectionWorld(scenario, object_description(scenario))
-        state["object_id"] = object_id
+        state["world"] = CollectionWorld(scenario, object_description(scenario), regrasp=plan.regrasp)
+        state["object_id"] = (object_id, plan.regrasp)
     return state["world"]
 
 
@@ -175,6 +178,8 @@ def _open_manifest(out_dir: Path, plan: CollectionPlan) -> dict:
     if (out_dir / "manifest.json").is_file():
         manifest = read_manifest(out_dir)
         different = [key for key, value in identity.items() if manifest.get(key) != value]
+        if manifest.get("regrasp", False) != plan.regrasp and "regrasp" not in different:
+            different.append("regrasp")  # a single-grasp plan's identity names no regrasp key
         if different:
             raise ValueError(f"{out_dir} holds a different collection ({', '.join(different)} differ); "
                              f"use another --out or the original options")

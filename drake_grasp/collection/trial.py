@@ -18,6 +18,7 @@ import numpy as np
 from drake_grasp import modalities
 from drake_grasp.classifier import as_array
 from drake_grasp.collection.planner import CollectionDraw, CylinderGraspPlanner
+from drake_grasp.collection.regrasp import REGRASP_JUDGE, RegraspDraw
 from drake_grasp.controllers import Mode
 from drake_grasp.dataset.schema import TrialRecord
 from drake_grasp.objects import load_object_model
@@ -49,11 +50,15 @@ class CollectionWorld:
     """The data-collection procedure on one object: a `GraspWorld` with the data-collection draw
     as its source and no judge (one closure, always lifted), and what a trial records."""
 
-    def __init__(self, scenario, object_json: str = "{}", *, meshcat=None):
-        """meshcat: also draw the trials there (drake-grasp replay); it changes no result."""
+    def __init__(self, scenario, object_json: str = "{}", *, meshcat=None, regrasp: bool = False):
+        """meshcat: also draw the trials there (drake-grasp replay); it changes no result.
+        regrasp: every trial is a regrasp trial (collection/regrasp.py): its first grasp observed at
+        Tb and released, that grasp adjusted, the adjusted one lifted and labelled."""
         planner = CylinderGraspPlanner(depth_camera_config=depth_camera(scenario),
                                        lift_m=scenario.procedure.lift_m, hold_s=scenario.procedure.hold_s)
-        self.world = GraspWorld(scenario, source=CollectionDraw(planner), meshcat=meshcat)
+        self.regrasp = regrasp
+        source, judge = (RegraspDraw(planner), REGRASP_JUDGE) if regrasp else (CollectionDraw(planner), None)
+        self.world = GraspWorld(scenario, source=source, judge=judge, meshcat=meshcat)
         self.station = self.world.station
         self.object_json = object_json
         # What a trial stores: the images of the registry's modalities whose sensors this rig has.
@@ -81,19 +86,23 @@ class CollectionWorld:
     def _run_phases(self, record: TrialRecord):
         world = self.world
         record.object_xy_true = world.object_pose().translation()[:2].copy()
-        # The draw is made at the end of REST; Ta is taken before the arm moves.
-        state = world.run_closures(TRIAL_TIMEOUT_S, on_reference=lambda s: self._snapshot(record, "ta", snapshot=0))
+        # The draw is made at the end of REST; Ta is taken before the arm moves. A regrasp trial
+        # records its first closure's Tb (what a regrasp policy reads) as that closure is ruled.
+        on_tb = (lambda k: self._observe_tb(record) if k == 0 else None) if self.regrasp else None
+        state = world.run_closures(TRIAL_TIMEOUT_S, on_reference=lambda s: self._snapshot(record, "ta", snapshot=0),
+                                   on_tb=on_tb)
         if state.mode == Mode.FAILED:
             record.valid, record.label, record.invalid_reason = False, -1, f"planning failed: {state.failure}"
             record.images = {}
             return
-        record.theta = state.plan_info.theta.copy()
-        record.cylinder_fit = state.plan_info.fit.as_array()
-        self._snapshot(record, "tb", snapshot=1)  # the end of SETTLE: Tb
-        X_WG_tb, X_WO_tb = world.grasp_pose(), world.object_pose()
-        q = X_WG_tb.rotation().ToQuaternion()
-        record.gripper_pose_tb = np.r_[X_WG_tb.translation(), q.w(), q.x(), q.y(), q.z()]
-        record.gripper_width_tb, record.gripper_force_tb = world.gripper_reading()
+        info = state.plan_info
+        record.theta = (info.first_theta if self.regrasp else info.theta).copy()
+        record.cylinder_fit = info.fit.as_array()
+        if self.regrasp:
+            record.regrasp_adjustment = info.adjustment.copy()
+        else:
+            self._observe_tb(record)  # the end of SETTLE: Tb
+        X_WG_tb, X_WO_tb = world.grasp_pose(), world.object_pose()  # the lifted closure's Tb
         world.finish_hold(TRIAL_TIMEOUT_S)  # the end of HOLD: Tc
         self._snapshot(record, "tc", snapshot=2)
         X_WG_tc, X_WO_tc = world.grasp_pose(), world.object_pose()
@@ -102,6 +111,14 @@ class CollectionWorld:
         X_GO_tb, X_GO_tc = X_WG_tb.inverse() @ X_WO_tb, X_WG_tc.inverse() @ X_WO_tc
         record.slip_m = float(np.linalg.norm(X_GO_tc.translation() - X_GO_tb.translation()))
         record.rotation_rad = float(X_GO_tb.rotation().inverse().multiply(X_GO_tc.rotation()).ToAngleAxis().angle())
+
+    def _observe_tb(self, record: TrialRecord):
+        """Tb's images, the grasp frame's pose and the gripper's reading."""
+        self._snapshot(record, "tb", snapshot=1)
+        X_WG_tb = self.world.grasp_pose()
+        q = X_WG_tb.rotation().ToQuaternion()
+        record.gripper_pose_tb = np.r_[X_WG_tb.translation(), q.w(), q.x(), q.y(), q.z()]
+        record.gripper_width_tb, record.gripper_force_tb = self.world.gripper_reading()
 
     def _snapshot(self, record: TrialRecord, moment: str, *, snapshot: int):
         """Every recorded modality the registry stores at this moment (rendered only now)."""
@@ -120,7 +137,8 @@ class CollectionWorld:
             valid=True, invalid_reason="", label=-1, theta=np.full(5, np.nan), gripper_pose_tb=np.full(7, np.nan),
             gripper_width_tb=np.nan, gripper_force_tb=np.nan, cylinder_fit=np.full(4, np.nan),
             object_xy_true=np.full(2, np.nan), lift_height_m=np.nan, slip_m=np.nan, rotation_rad=np.nan,
-            gel_generation=tuple(spec.gel_generation), images={}, timings={})
+            gel_generation=tuple(spec.gel_generation), images={}, timings={},
+            regrasp_adjustment=np.full(5, np.nan) if self.regrasp else None)
 
     def image_shapes(self) -> dict:
         """(shape, dtype) of every stored image, for the shard writer."""

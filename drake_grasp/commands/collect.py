@@ -19,6 +19,9 @@ def register(subparsers):
     add_option(parser, "seed", help="dataset seed (default %(default)s)")
     add_options(parser, "backend", "ray-address")
     parser.add_argument("--shard-size", type=int, default=None, help="trials per shard (default 16)")
+    parser.add_argument("--regrasp", action="store_true",
+                        help="regrasp trials: each trial's grasp observed at Tb and released, then adjusted in its "
+                             "gripper frame and lifted; the dataset stores the adjustment (issue 32)")
     add_options(parser, "scenario", "no-progress")
 
     dataset = command_parser(subparsers, "dataset", summary="inspect a collected dataset")
@@ -50,7 +53,7 @@ def run_collect(args) -> int:
         scenario_yaml = yaml_dump_typed(load_scenario(args.scenario), schema=Scenario)
     plan = CollectionPlan(object_ids=resolve_objects(args.objects), trials=args.trials, seed=args.seed,
                           shard_size=DEFAULT_SHARD_SIZE if args.shard_size is None else args.shard_size,
-                          scenario_yaml=scenario_yaml)
+                          scenario_yaml=scenario_yaml, regrasp=args.regrasp)
     print(plan.coverage_note(), flush=True)
     manifest = collect(args.out, plan, workers=args.workers, backend=backend, progress=not args.no_progress)
     done = sum(entry["count"] for entry in manifest["shards"].values())

@@ -30,6 +30,9 @@ Each shard holds its trials stacked along the first axis of every dataset (n = t
     outcome/slip_m         (n,) float64    object motion relative to the gripper, Tb -> Tc
     outcome/rotation_rad   (n,) float64    object rotation relative to the gripper, Tb -> Tc
     gel_generation         (n, 2) int32    left, right gel instance in use (sensor wear)
+    regrasp_adjustment     (n, 5) float64  a regrasp trial's adjustment of its first grasp, in that
+                                           grasp's gripper frame (drake_grasp/adjustments.py); absent
+                                           from datasets of single grasps
     rgb/{ta,tb,tc}         (n, H, W, 3) uint8    front colour camera
     depth/{ta,tb,tc}       (n, h, w) float32     front depth, m (0: out of range)
     gelsight_left/{ta,tb,tc}, gelsight_right/{ta,tb,tc}   (n, Hg, Wg, 3) uint8
@@ -89,13 +92,16 @@ class TrialRecord:
     gel_generation: tuple
     images: dict  # "rgb/ta" -> array, ... (missing for an invalid trial: zeros are written)
     timings: dict  # sim_s, wall_s, render_s
+    regrasp_adjustment: np.ndarray | None = None  # a regrasp trial's (collection/regrasp.py); else None
 
 
 SCALARS = {
     "trial_index": np.int64, "trial_seed": np.uint64, "label": np.int8, "valid": np.bool_,
     "gripper_width_tb": np.float64, "gripper_force_tb": np.float64,
 }
-VECTORS = {"theta": 5, "gripper_pose_tb": 7, "cylinder_fit": 4, "object_xy_true": 2}
+VECTORS = {"theta": 5, "gripper_pose_tb": 7, "cylinder_fit": 4, "object_xy_true": 2, "regrasp_adjustment": 5}
+# Vectors a source may not have: a shard whose records all lack one stores no column for it.
+OPTIONAL_VECTORS = (modalities.POSE_KEY, "regrasp_adjustment")
 OUTCOMES = ("lift_height_m", "slip_m", "rotation_rad")
 TIMINGS = ("sim_s", "wall_s", "render_s")
 
@@ -122,8 +128,8 @@ def shard_bytes(records: list, *, image_shapes: dict, attrs: dict) -> bytes:
         for name, dtype in SCALARS.items():
             f.create_dataset(name, data=np.array([getattr(r, name) for r in records], dtype=dtype))
         for name, width in VECTORS.items():
-            if name == modalities.POSE_KEY and all(r.gripper_pose_tb is None for r in records):
-                continue  # not recorded: the pose modality is absent, as a camera the rig lacks
+            if name in OPTIONAL_VECTORS and all(getattr(r, name) is None for r in records):
+                continue  # not recorded: absent from the shard, as a camera the rig lacks
             f.create_dataset(name, data=np.array([np.asarray(getattr(r, name), float).reshape(width)
                                                   for r in records]).reshape(n, width))
         for name in ("object_id", "object_json", "invalid_reason"):
