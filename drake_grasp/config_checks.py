@@ -4,7 +4,8 @@ pydrake's yaml_load_typed names unknown keys and most type mismatches, but a wor
 goes ("could not convert string to float: 'fast'"), a number where a list goes ("'int' object
 is not iterable") or a scalar where a mapping goes (an AssertionError) reach the user without
 the field's name. `check_yaml_kinds` walks the YAML against the defaults first and names it;
-`first_non_finite` finds a NaN or infinity anywhere in a loaded scenario.
+`first_non_finite` finds a NaN or infinity anywhere in a loaded scenario. `check_run_plan` checks
+what a collection's and an evaluation's plans share, naming the command-line option at fault.
 
 Both walk the defaults by duck typing: dataclasses, pydrake's serialisable structs (their
 `__fields__`), dicts of named entries (cameras, gelsights), lists and arrays.
@@ -111,3 +112,15 @@ def _entry_default(struct, key):
     if isinstance(value, dict) and value:
         return next(iter(value.values()))
     return None
+
+
+def check_run_plan(counts: dict, seed: int, object_ids, what: str) -> None:
+    """A run's plan: every count ({option name: value}) positive, the seed non-negative, and at
+    least one object to `what` on."""
+    for option, value in counts.items():
+        if value <= 0:
+            raise ValueError(f"--{option} must be positive, got {value}")
+    if seed < 0:
+        raise ValueError(f"--seed must be non-negative, got {seed}")
+    if not object_ids:
+        raise ValueError(f"no objects to {what} on")

@@ -29,6 +29,7 @@ from drake_grasp import __version__, sensor_models, storage
 from drake_grasp.collection.portable import PortableScenario, portable
 from drake_grasp.collection.trial import CollectionWorld, TrialSpec, object_description
 from drake_grasp.collection.wear import gel_generations
+from drake_grasp.config_checks import check_run_plan
 from drake_grasp.dataset.schema import (
     SCHEMA_VERSION,
     SENSOR_MODELS_ATTR,
@@ -56,14 +57,7 @@ class CollectionPlan:
     regrasp: bool = False  # regrasp trials (collection/regrasp.py) instead of single grasps
 
     def __post_init__(self):
-        if self.trials <= 0:
-            raise ValueError(f"--trials must be positive, got {self.trials}")
-        if self.shard_size <= 0:
-            raise ValueError(f"--shard-size must be positive, got {self.shard_size}")
-        if self.seed < 0:
-            raise ValueError(f"--seed must be non-negative, got {self.seed}")
-        if not self.object_ids:
-            raise ValueError("no objects to collect on")
+        check_run_plan({"trials": self.trials, "shard-size": self.shard_size}, self.seed, self.object_ids, "collect")
 
     @property
     def shard_count(self) -> int:

@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from drake_grasp import __version__, storage
 from drake_grasp.collection.portable import PortableScenario, portable
+from drake_grasp.config_checks import check_run_plan
 from drake_grasp.locking import output_lock
 from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, PROBABILITY_RULES, check_selection
 from drake_grasp.pool import Backend, exit_if_orphaned, run_tasks, worker_state
@@ -119,12 +120,7 @@ class EvaluationPlan:
     gel_generation: tuple = (0, 0)  # the gels the evaluation is run with (left, right)
 
     def __post_init__(self):
-        if self.trials_per_object <= 0:
-            raise ValueError(f"--trials-per-object must be positive, got {self.trials_per_object}")
-        if self.seed < 0:
-            raise ValueError(f"--seed must be non-negative, got {self.seed}")
-        if not self.object_ids:
-            raise ValueError("no objects to evaluate on")
+        check_run_plan({"trials-per-object": self.trials_per_object}, self.seed, self.object_ids, "evaluate")
 
     def specs(self, object_id: str):
         return [EvalTrialSpec(object_id, t, self.seed, tuple(self.gel_generation))
