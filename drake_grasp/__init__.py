@@ -8,7 +8,8 @@ allowed to lean on (tests/test_architecture.py checks every import, inside funct
     projection and the training crop box), `dataset` (the on-disk format, its reader and summaries),
     `pool`, `modalities`, `storage` (files written whole or not at all, clear errors on a full
     disk), `locking` (one writer per output folder), `stats` (the intervals, tests and verdicts
-    the tables report) and `variants` (the registry of Table 1's networks). Imports nothing of the project outside (a).
+    the tables report), `variants` (the registry of Table 1's networks and the regrasp models) and
+    `adjustments` (a regrasp's change of a grasp in the gripper frame). Imports nothing of the project outside (a).
 (b) `training` (torch): the grasp-outcome networks. Imports (a) only, so it never loads pydrake.
 (c) the simulation: every other module of drake_grasp (scenario, station, gelsight, objects,
     object_checks, collection, selection, ...) except the commands. Imports (a), never training or

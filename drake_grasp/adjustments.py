@@ -112,15 +112,18 @@ class SearchSettings:
 
 
 def cross_entropy_search(predict, rng: np.random.Generator, span: AdjustmentRange = AdjustmentRange(),
-                         settings: SearchSettings = SearchSettings()) -> tuple:
+                         settings: SearchSettings = SearchSettings(), *, keep_current: bool = True) -> tuple:
     """(adjustment, probability): the best-rated adjustment of a cross-entropy search within the
     range, starting from the uniform draw (its first candidate: no change); every adjustment it
-    rates stays inside the range, and it rates samples x iterations of them."""
+    rates stays inside the range, and it rates samples x iterations of them. `keep_current`
+    False: no change is not a choice (a regrasp policy moves the grasp it has rejected)."""
     half = span.half_widths()
     candidates = sample_adjustments(rng, settings.samples, span)
     best, best_p = candidates[0], -np.inf
     for iteration in range(settings.iterations):
         probabilities = _rate(predict, candidates)
+        if not keep_current:
+            probabilities = np.where(np.all(candidates == 0.0, axis=1), -np.inf, probabilities)
         top = int(np.argmax(probabilities))
         if probabilities[top] > best_p:
             best, best_p = candidates[top], float(probabilities[top])

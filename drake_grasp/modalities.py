@@ -12,6 +12,9 @@ Kinds:
 - "tactile": (H, W, 3) uint8, a GelSight image; a network sees the difference Tb - Ta.
 - "pressure": (H, W) float32 Pa, a GelSight pad's contact pressure (recorded, not a model input).
 - "pose": the grasp frame at Tb, [x, y, z (m), qw, qx, qy, qz] (the dataset's gripper_pose_tb).
+- "adjustment": a regrasp's change of the grasp, [dx, dy, dz (m), dphi (rad), dF (N)] in the gripper
+  frame (drake_grasp/adjustments.py; the dataset's regrasp_adjustment, absent -> no change). It is
+  not sensed: an action-conditioned model reads it beside the Tb observation (issue 32).
 
 Adding a sensor: add its camera (or GelSight pad) to the scenario (`Scenario.cameras`,
 `Scenario.gelsights`) and one `Modality` here (or `register` it before the world is built); a
@@ -21,10 +24,14 @@ imports nothing from pydrake or torch: the dataset and training packages read it
 
 import dataclasses as dc
 
-KINDS = ("color", "depth", "tactile", "pressure", "pose")
+KINDS = ("color", "depth", "tactile", "pressure", "pose", "adjustment")
+VECTOR_KINDS = ("pose", "adjustment")  # what a network reads as a vector, not an image
 IMAGE_KINDS = ("color", "depth", "tactile")  # what a network reads as images
 SNAPSHOTS = ("ta", "tb", "tc")  # the paper's moments: before, during (closed, before the lift), after
 POSE_KEY = "gripper_pose_tb"  # where the dataset keeps the pose modality
+ADJUSTMENT_KEY = "regrasp_adjustment"  # where a regrasp dataset keeps the adjustment (absent: none)
+VECTOR_KEYS = {"pose": POSE_KEY, "adjustment": ADJUSTMENT_KEY}
+VECTOR_WIDTHS = {"pose": 7, "adjustment": 5}
 
 
 @dc.dataclass(frozen=True)
@@ -52,18 +59,24 @@ class Modality:
         return self.kind in IMAGE_KINDS or self.kind == "pressure"
 
     @property
+    def is_vector(self) -> bool:
+        return self.kind in VECTOR_KINDS
+
+    @property
     def model_input(self) -> bool:
         return self.kind != "pressure"
 
     @property
     def input_port(self) -> str:
         """The classifier's input port for this modality."""
+        if self.kind == "adjustment":
+            return ""  # not sensed: an action-conditioned scorer is given it (classifier.py)
         return "body_poses" if self.kind == "pose" else f"{self.name}_image"
 
     def keys(self) -> tuple:
         """The dataset keys holding it ("rgb/ta", ...; the pose's one column)."""
-        if self.kind == "pose":
-            return (POSE_KEY,)
+        if self.is_vector:
+            return (VECTOR_KEYS[self.kind],)
         return tuple(f"{self.name}/{moment}" for moment in self.snapshots)
 
     @property
@@ -83,6 +96,7 @@ def _builtin() -> dict:
         entries.append(Modality(f"pressure_{side}", "pressure", sensor=f"gelsight_{side}",
                                 station_port=f"gelsight_{side}.pressure_map", snapshots=("tb",)))
     entries.append(Modality("pose", "pose", station_port="body_poses"))
+    entries.append(Modality("adjustment", "adjustment", snapshots=("tb",)))
     return {entry.name: entry for entry in entries}
 
 
@@ -106,7 +120,7 @@ def recorded(sensors) -> list:
     """The modalities a rig with these sensor names records (their sensor is present), in
     registry order; the pose is always recorded."""
     sensors = set(sensors)
-    return [m for m in MODALITIES.values() if m.kind == "pose" or m.sensor in sensors]
+    return [m for m in MODALITIES.values() if m.kind == "pose" or (m.sensor and m.sensor in sensors)]
 
 
 def of_kind(kind: str) -> list:

@@ -50,6 +50,33 @@ NETWORKS = {  # in Table 1's order
 }
 
 
+# The action-conditioned outcome models of regrasping (issue 32; Calandra et al., "More Than a
+# Feeling", RA-L 2018): the Tb observation of the current grasp and a candidate adjustment of it
+# (drake_grasp/adjustments.py) -> the adjusted grasp's success. Not Table 1 rows: they are trained
+# on regrasp trials (training/regrasp.py) and compared in the loop (the regrasp table), with the
+# touch-only, vision-only and fused inputs the 2018 paper compared.
+REGRASP_NETWORKS = {
+    "regrasp_tactile_vision": Variant(("rgb", "gelsight_left", "gelsight_right", "adjustment"),
+                                      "Regrasp: tactile + vision", TOUCH),
+    "regrasp_tactile": Variant(("gelsight_left", "gelsight_right", "adjustment"), "Regrasp: tactile", TOUCH),
+    "regrasp_vision": Variant(("rgb", "adjustment"), "Regrasp: vision", CAMERA),
+}
+
+
+def network(key: str) -> Variant:
+    """Any network the project builds: a Table 1 row's or a regrasp model's."""
+    if key in NETWORKS:
+        return NETWORKS[key]
+    if key in REGRASP_NETWORKS:
+        return REGRASP_NETWORKS[key]
+    raise ValueError(f"unknown model {key!r} (known: {', '.join([*NETWORKS, *REGRASP_NETWORKS])})")
+
+
+def inputs_of(key: str) -> tuple:
+    """The modalities network `key` reads (network())."""
+    return network(key).inputs
+
+
 class _Inputs(Mapping):
     """key -> inputs of every network in NETWORKS, read from it on every access (so an entry
     added to NETWORKS, a test's among them, is seen by every reader of VARIANTS)."""
@@ -71,8 +98,10 @@ VARIANTS = _Inputs()
 
 
 def label(key: str) -> str:
-    """A network's Table 1 row name; a key the registry does not know is its own name."""
-    return NETWORKS[key].label if key in NETWORKS else key
+    """A network's Table 1 row name (a regrasp model's label); a key the registries do not know
+    is its own name."""
+    known = {**NETWORKS, **REGRASP_NETWORKS}
+    return known[key].label if key in known else key
 
 
 def of_group(group: str) -> tuple:

@@ -3,7 +3,7 @@
 Layers, lowest first (drake_grasp/__init__.py explains them):
 
 (a) core, pydrake-free: drake_grasp/__init__, paths, rig, camera_view, dataset/*, pool, modalities, storage, locking,
-    stats, variants
+    stats, variants, adjustments
 (b) training/*                                   may import (a)
 (c) the simulation: every other drake_grasp module except commands and cli
                                                  may import (a); never training or studies
@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("drake_grasp", "training", "studies")
 CORE = {"drake_grasp", "drake_grasp.paths", "drake_grasp.rig", "drake_grasp.camera_view", "drake_grasp.pool",
         "drake_grasp.modalities", "drake_grasp.sensor_models", "drake_grasp.storage", "drake_grasp.locking",
-        "drake_grasp.stats", "drake_grasp.variants"}
+        "drake_grasp.stats", "drake_grasp.variants", "drake_grasp.adjustments"}
 CORE_PACKAGES = ("drake_grasp.dataset",)  # and everything in them
 ALLOWED = {"a": {"a"}, "b": {"a", "b"}, "c": {"a", "c"}, "d": {"a", "b", "c", "d"}, "e": {"a", "b", "c", "d", "e"}}
 NAMES = {"a": "(a) core", "b": "(b) training", "c": "(c) simulation", "d": "(d) studies", "e": "(e) commands"}

@@ -37,15 +37,16 @@ DRAW_SEED = 0x48656164  # "Head": the batches' and views' stream, apart from the
 
 
 class CachedInputs:
-    """A variant's inputs of some trials, from the trunk cache: maps (float16, in memory), pose, labels."""
+    """A variant's inputs of some trials, from the trunk cache: maps (float16, in memory), its vector
+    inputs (the pose), labels."""
 
     def __init__(self, trunk_cache, store: Dataset, trials, variant: str):
         rows = trunk_cache.rows(trials)
         self.trials = np.asarray(trials, np.int64)
         self.maps = {m: torch.from_numpy(np.ascontiguousarray(trunk_cache.array(m)[rows]))
                      for m in image_modalities([VARIANTS[variant]])}
-        self.pose = {m: torch.from_numpy(store.column(modalities.POSE_KEY)[self.trials].astype(np.float32))
-                     for m in VARIANTS[variant] if modalities.get(m).kind == "pose"}
+        self.vectors = {m: torch.from_numpy(store.column(modalities.POSE_KEY)[self.trials].astype(np.float32))
+                        for m in VARIANTS[variant] if modalities.get(m).kind == "pose"}
         self.labels = torch.from_numpy((store.column("label")[self.trials] >= 0.5).astype(np.float32))
         self.views = trunk_cache.views
 
@@ -57,7 +58,7 @@ class CachedInputs:
         items = torch.as_tensor(items)
         views = torch.zeros(len(items), dtype=torch.long) if views is None else torch.as_tensor(views)
         maps = {m: array[items, views].float() for m, array in self.maps.items()}
-        return maps, {**{m: p[items] for m, p in self.pose.items()}, "label": self.labels[items]}
+        return maps, {**{m: v[items] for m, v in self.vectors.items()}, "label": self.labels[items]}
 
 
 @torch.no_grad()

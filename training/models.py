@@ -20,12 +20,12 @@ import torchvision
 from torch import nn
 
 from drake_grasp import modalities
+from drake_grasp.adjustments import AdjustmentRange
+from drake_grasp.variants import inputs_of
 from training import pretrained
 from training.config import BACKBONES  # noqa: F401  (the names, kept with the config that checks them)
 from training.pretrained import WeightsError
-from training.variants import (
-    VARIANTS,  # Table 1's networks -> the inputs each one reads
-)
+from training.variants import VARIANTS  # noqa: F401  (Table 1's networks -> their inputs, read from here too)
 
 IMAGENET_WEIGHTS = {
     "resnet18": torchvision.models.ResNet18_Weights.IMAGENET1K_V1,
@@ -139,6 +139,23 @@ class PoseNet(nn.Module):
         return self.layers(pose)
 
 
+class AdjustmentNet(nn.Module):
+    """A regrasp adjustment (B, 5) [dx, dy, dz, dphi, dF] in the gripper frame, scaled by the draw's
+    half-widths (drake_grasp/adjustments.py AdjustmentRange: each entry in [-1, 1], so metres,
+    radians and newtons weigh alike), through three fully connected layers -> (B, hidden), as
+    the pose's (issue 32)."""
+
+    def __init__(self, hidden: int):
+        super().__init__()
+        half = torch.tensor(AdjustmentRange().half_widths(), dtype=torch.float32)
+        self.register_buffer("half_widths", half, persistent=False)
+        self.layers = nn.Sequential(nn.Linear(len(half), hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                                    nn.Linear(hidden, hidden), nn.ReLU())
+
+    def forward(self, adjustment):
+        return self.layers(adjustment / self.half_widths)
+
+
 class MapReader(nn.Module):
     """A trunk's feature map (N, D, h, w) -> (N, width) features. spatial_grid 0: global average
     pooling, D features (the paper's ResNet). Otherwise a 1x1 convolution to `channels` and an
@@ -172,10 +189,8 @@ class GraspNet(nn.Module):
         """`inputs`: the modalities to read instead of VARIANTS[variant] (the trunk cache builds one
         network over every image modality it caches)."""
         super().__init__()
-        if inputs is None and variant not in VARIANTS:
-            raise ValueError(f"unknown model {variant!r} (known: {', '.join(VARIANTS)})")
         self.variant = variant
-        self.modalities = tuple(inputs) if inputs is not None else VARIANTS[variant]
+        self.modalities = tuple(inputs) if inputs is not None else inputs_of(variant)  # ValueError if unknown
         name, weights = model_config.backbone, model_config.weights
         self.frozen = model_config.freeze_trunk
         kinds = {m: modalities.get(m).kind for m in self.modalities}
@@ -200,6 +215,10 @@ class GraspNet(nn.Module):
         self.poses = [m for m in self.modalities if kinds[m] == "pose"]
         if self.poses:
             self.pose_net = PoseNet(model_config.pose_hidden)
+            width += model_config.pose_hidden
+        self.adjustments = [m for m in self.modalities if kinds[m] == "adjustment"]
+        if self.adjustments:
+            self.adjustment_net = AdjustmentNet(model_config.pose_hidden)
             width += model_config.pose_hidden
         self.kinds = kinds
         self.head = nn.Sequential(nn.Linear(width, model_config.head_hidden), nn.ReLU(),
@@ -246,17 +265,28 @@ class GraspNet(nn.Module):
             maps[sensor] = self._maps(self.tactile, self.trunk_input(sensor, batch))
         return maps
 
-    def from_maps(self, maps: dict, batch: dict):
-        """The success logit (B,) from trunk_maps's output (and the batch's pose)."""
+    def image_features(self, maps: dict) -> list:
+        """The map readers' features [(B, width), ...] of trunk_maps's output."""
         features = []
         for camera in self.cameras:
             features.append(self.readers[camera](maps[camera].flatten(0, 1)).view(maps[camera].shape[0], -1))
         if self.sensors:
             gels = torch.cat([maps[s] for s in self.sensors], dim=1)  # (B, n, D, h, w)
             features.append(self.tactile_reader(gels.flatten(0, 1)).view(gels.shape[0], -1))
+        return features
+
+    def fuse(self, image_features: list, batch: dict):
+        """The success logit (B,) from the image features and the batch's vectors (pose, adjustment)."""
+        features = list(image_features)
         for pose in self.poses:
             features.append(self.pose_net(batch[pose].float()))  # (B, pose_hidden)
+        for adjustment in self.adjustments:
+            features.append(self.adjustment_net(batch[adjustment].float()))  # (B, pose_hidden)
         return self.head(torch.cat(features, dim=1)).squeeze(1)  # (B,)
+
+    def from_maps(self, maps: dict, batch: dict):
+        """The success logit (B,) from trunk_maps's output (and the batch's pose and adjustment)."""
+        return self.fuse(self.image_features(maps), batch)
 
     def forward(self, batch: dict):
         if self.frozen:

@@ -31,13 +31,13 @@ import torch
 
 from drake_grasp import modalities as registry
 from drake_grasp import sensor_models
+from drake_grasp.variants import inputs_of
 from training import checkpoint as checkpoint_file
 from training import transforms
 from training.calibration import probabilities
 from training.dataset import image_size
 from training.evaluate import autocast
 from training.machine import select_device
-from training.models import VARIANTS
 from training.train import CHECKPOINT, load_checkpoint
 
 
@@ -50,6 +50,9 @@ def model_inputs(modalities, data_config, ta: dict, tb: dict, pose=None, boxes: 
     out = {}
     for name in modalities:
         modality = registry.get(name)
+        if modality.kind == "adjustment":  # the current grasp unchanged (rate_adjustments: others)
+            out[name] = np.zeros(registry.VECTOR_WIDTHS["adjustment"], np.float32)
+            continue
         if modality.kind == "pose":
             if pose is None:
                 raise ValueError("this model reads the gripper pose, but none was given")
@@ -78,7 +81,9 @@ class ModelScorer:
         self.model, self.config, self.variant = model, config, variant
         self.temperature = float(temperature)
         self.device = torch.device(device)
-        self.modalities = VARIANTS[variant]
+        self.modalities = inputs_of(variant)
+        # An action-conditioned model (a regrasp model, issue 32) rates adjustments of the grasp.
+        self.adjustment = next((m for m in self.modalities if registry.get(m).kind == "adjustment"), None)
         self.source = source
         self.seconds = 0.0  # time spent preparing inputs and running the network
         self.calls = 0
@@ -119,6 +124,31 @@ class ModelScorer:
         self.seconds += time.perf_counter() - start
         self.calls += 1
         return probability
+
+    @property
+    def rates_adjustments(self) -> bool:
+        return self.adjustment is not None
+
+    def rate_adjustments(self, ta: dict, tb: dict, pose, adjustments) -> np.ndarray:
+        """(n,) success probabilities of the grasp closed at Tb changed by each of `adjustments`
+        (n, 5) in its gripper frame (drake_grasp/adjustments.py): the trunks see the images once,
+        the head every adjustment."""
+        if not self.rates_adjustments:
+            raise ValueError(f"{self.variant} does not read an adjustment: it cannot rate regrasps")
+        start = time.perf_counter()
+        adjustments = torch.as_tensor(np.asarray(adjustments, np.float32), device=self.device)
+        with torch.no_grad(), autocast(self.device, self.config.train.amp):
+            batch = self.inputs(ta, tb, pose)
+            features = self.model.image_features(self.model.trunk_maps(batch))  # once: they do not depend on it
+            n = len(adjustments)
+            features = [value.expand(n, *value.shape[1:]) for value in features]
+            rest = {key: value.expand(n, *value.shape[1:]) for key, value in batch.items()}
+            rest[self.adjustment] = adjustments
+            logits = self.model.fuse(features, rest)  # (n,)
+        rated = probabilities(logits.float().cpu().numpy(), self.temperature)
+        self.seconds += time.perf_counter() - start
+        self.calls += 1
+        return np.asarray(rated, float)
 
 
 def require_simulator_sensors(meta: dict, path, *, allow_mixed: bool = False,

@@ -54,6 +54,7 @@ from drake_grasp import storage
 from drake_grasp.dataset import Dataset
 from drake_grasp.dataset.reader import require_same_sensors
 from drake_grasp.locking import output_lock
+from drake_grasp.variants import network
 from training import checkpoint as checkpoint_file
 from training.calibration import calibration_record
 from training.config import Config
@@ -99,9 +100,10 @@ def load_checkpoint(path, device="cpu") -> tuple:
         config = Config.from_dict(meta["config"])
     except ValueError as error:
         raise checkpoint_file.CheckpointError(f"{path}: its config does not load here ({error})") from None
-    if meta["variant"] not in VARIANTS:
-        raise checkpoint_file.CheckpointError(f"{path}: unknown model {meta['variant']!r} "
-                                              f"(known: {', '.join(VARIANTS)})")
+    try:
+        network(meta["variant"])  # a Table 1 network or a regrasp model
+    except ValueError as error:
+        raise checkpoint_file.CheckpointError(f"{path}: {error}") from None
     model = GraspNet(meta["variant"], dc.replace(config.model, weights="none"))
     try:
         model.load_state_dict(state)

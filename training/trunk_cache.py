@@ -42,7 +42,7 @@ VIEW_SEED = 0x56696577  # "View": the augmented views' own stream, apart from an
 def image_modalities(variants) -> tuple:
     """The image modalities (not the pose) read by any of `variants` (tuples of modality names)."""
     names = {m for variant in variants for m in variant}
-    return tuple(m for m in registry.MODALITIES if m in names and registry.get(m).kind != "pose")
+    return tuple(m for m in registry.MODALITIES if m in names and not registry.get(m).is_vector)
 
 
 def weights_identity(model_config) -> str:

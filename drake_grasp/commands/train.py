@@ -2,6 +2,7 @@
 
     drake-grasp train --data DIR --model tactile_vision --out RUN [--config cpu|gpu|FILE]
                       [--all-objects] [--split K] [--test-data DIR] [--set train.epochs=2 ...]
+    drake-grasp train --data DIR --regrasp-data DIR --model regrasp_tactile_vision --out RUN [...]
     drake-grasp table1 --data DIR --out DIR [--config cpu|gpu|FILE] [--models a,b] [--set ...]
                        [--backend local|ray] [--ray-address ADDR] [--train-launcher local|torchrun]
                        [--nproc-per-node N]
@@ -17,6 +18,7 @@ from pathlib import Path
 from drake_grasp.commands import command_parser
 from drake_grasp.commands.option_groups import add_training_options
 from drake_grasp.commands.options import add_options, backend_of, launcher_of
+from drake_grasp.variants import REGRASP_NETWORKS
 from training.variants import VARIANTS
 
 # What the commands run is imported inside them: the CLI imports every command module to build
@@ -27,13 +29,18 @@ def register_train(subparsers):
     parser = command_parser(subparsers, "train", run=run_train,
                             summary="train one grasp-outcome network")
     add_training_options(parser)
-    parser.add_argument("--model", required=True, choices=sorted(VARIANTS))
+    parser.add_argument("--model", required=True, choices=sorted(VARIANTS) + list(REGRASP_NETWORKS),
+                        help="a Table 1 network, or a regrasp model (with --regrasp-data)")
     parser.add_argument("--all-objects", action="store_true",
                         help="train on every valid trial (no test set), as the paper did before its grasping test")
     parser.add_argument("--split", type=int, default=0, help="which object-wise split to hold out (default 0)")
     parser.add_argument("--test-data", metavar="DIR",
                         help="train on every valid trial of --data and test on every valid trial of this other "
                              "dataset (simulated -> real grasps, or the reverse)")
+    parser.add_argument("--regrasp-data", metavar="DIR",
+                        help="a regrasp model's regrasp trials (drake-grasp collect --regrasp), paired trial by "
+                             "trial with --data collected with the same seed and shard size; trains on every "
+                             "paired trial (issue 32)")
 
 
 def register_table1(subparsers):
@@ -74,6 +81,11 @@ def run_train(args) -> int:
     from training.train import train
 
     config = _load(args)
+    if (args.model in REGRASP_NETWORKS) != bool(args.regrasp_data):
+        raise ValueError("--regrasp-data goes with a regrasp model and a regrasp model needs it "
+                         f"(regrasp models: {', '.join(REGRASP_NETWORKS)})")
+    if args.regrasp_data:
+        return _train_regrasp(args, config)
     store = Dataset(args.data)
     trials = valid_trials(store)
     if args.test_data:
@@ -97,6 +109,19 @@ def run_train(args) -> int:
     summary["calibration_trials"] = metrics["calibration"]["trials"]  # held out of the fit for the temperature
     if args.test_data:
         summary["test_data"] = args.test_data
+    print(json.dumps(summary))
+    return 0
+
+
+def _train_regrasp(args, config) -> int:
+    from training.regrasp import train_regrasp
+
+    if not Path(args.regrasp_data).is_dir():
+        raise FileNotFoundError(f"--regrasp-data {args.regrasp_data}: no such folder")
+    metrics = train_regrasp(plain_dir=args.data, regrasp_dir=args.regrasp_data, variant=args.model,
+                            out_dir=args.out, config=config, progress=not args.quiet)
+    summary = {key: metrics.get(key) for key in ("variant", "paired_trials", "fit_trials", "train_accuracy",
+                                                 "temperature", "held_out", "train_seconds")}
     print(json.dumps(summary))
     return 0
 
