@@ -13,6 +13,13 @@ The model is a *scorer*: any object with `modalities` (names from the modality r
 modality to its array ("rgb" (H, W, 3) uint8, "depth" (H, W) float32 m, "gelsight_left" /
 "gelsight_right" (H, W, 3) uint8) and `pose` is the grasp frame at Tb, [x, y, z, qw, qx, qy, qz]
 (None unless the model reads it). training.scorer.ModelScorer is the trained network's.
+
+An action-conditioned scorer (a regrasp model, issue 32: it also has `rate_adjustments(ta, tb,
+pose, adjustments) -> probabilities`) gives the probability of the grasp unchanged on
+`success_probability` and, on `regrasp_advice`, the adjustment it rates best and that rating:
+a cross-entropy search over adjustments in the gripper frame (drake_grasp/adjustments.py) with
+no change excluded, from a fixed stream, so the advice is a function of the images alone. The
+grasp machine of a regrasp policy reads both at Tb (selection/regrasp_policy.py).
 """
 
 import time
@@ -24,7 +31,11 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from drake_grasp import modalities
+from drake_grasp.adjustments import AdjustmentRange, SearchSettings, cross_entropy_search
 from drake_grasp.controllers import UPDATE_PERIOD_S
+from drake_grasp.plans import ADVICE_SIZE
+
+ADVICE_SEED = 0x52656772  # "Regr": the advice's search stream, the same at every Tb
 
 # The value an image input port of each kind carries (modalities.py).
 PORT_VALUES = {"color": ImageRgba8U, "depth": ImageDepth32F, "tactile": lambda: np.zeros((1, 1, 3), np.uint8)}
@@ -50,17 +61,21 @@ class GraspOutcomeClassifier(LeafSystem):
         - body_poses (if the model reads the gripper pose or a front camera: the grasp window)
         output_ports:
         - success_probability
+        - regrasp_advice (an action-conditioned scorer's)
 
     The input ports are named by the modality registry (drake_grasp/modalities.py,
     `Modality.input_port`), which also says which station port feeds each.
     """
 
-    def __init__(self, *, scorer, grasp_frame=None):
-        """grasp_frame: the station plant's `grasp_center` frame (only for models reading the pose)."""
+    def __init__(self, *, scorer, grasp_frame=None, span: AdjustmentRange | None = None,
+                 search: SearchSettings | None = None):
+        """grasp_frame: the station plant's `grasp_center` frame (only for models reading the pose);
+        span, search: the adjustments an action-conditioned scorer's advice searches over, and how."""
         super().__init__()
         self._scorer = scorer
         self._modalities = tuple(scorer.modalities)
         readable = [m.name for m in modalities.MODALITIES.values() if m.model_input]
+        self._span, self._search = span or AdjustmentRange(), search or SearchSettings()
         unknown = [m for m in self._modalities if m not in readable]
         if unknown:
             raise ValueError(f"the classifier cannot read modalities {unknown} (known: {', '.join(readable)})")
@@ -84,6 +99,8 @@ class GraspOutcomeClassifier(LeafSystem):
             self._poses_port = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._reference_index = self.DeclareAbstractState(AbstractValue.Make(_Reference()))
         self.DeclareVectorOutputPort("success_probability", 1, self._calc_probability)
+        if getattr(scorer, "rates_adjustments", False):
+            self.DeclareVectorOutputPort("regrasp_advice", ADVICE_SIZE, self._calc_advice)
         self.DeclarePeriodicUnrestrictedUpdateEvent(UPDATE_PERIOD_S, 0.0, self._latch_reference)
 
     @property
@@ -106,17 +123,30 @@ class GraspOutcomeClassifier(LeafSystem):
         """Copies of the images the model reads (rendered only now: cameras render on demand)."""
         return {name: as_array(port.Eval(context), self._kinds[name]) for name, port in self._image_ports.items()}
 
-    def _calc_probability(self, context, output: BasicVector):
+    def _observation(self, context, port: str) -> tuple:
+        """(Ta images, Tb images, pose at Tb or None) for the scorer."""
         ta = self.reference(context)
         if self._image_ports and not ta:
-            raise RuntimeError("GraspOutcomeClassifier: success_probability read before the reference (Ta) "
+            raise RuntimeError(f"GraspOutcomeClassifier: {port} read before the reference (Ta) "
                                "images were taken; connect take_reference")
-        tb = self.read_images(context)
         pose = self._grasp_pose(context) if self._poses_port is not None else None
+        return ta, self.read_images(context), pose
+
+    def _calc_probability(self, context, output: BasicVector):
+        ta, tb, pose = self._observation(context, "success_probability")
         start = time.perf_counter()
         probability = float(self._scorer.score(ta, tb, pose))
         self.seconds += time.perf_counter() - start
         output.SetAtIndex(0, probability)
+
+    def _calc_advice(self, context, output: BasicVector):
+        ta, tb, pose = self._observation(context, "regrasp_advice")
+        start = time.perf_counter()
+        adjustment, probability = cross_entropy_search(
+            lambda candidates: self._scorer.rate_adjustments(ta, tb, pose, candidates),
+            np.random.default_rng(ADVICE_SEED), self._span, self._search, keep_current=False)
+        self.seconds += time.perf_counter() - start
+        output.SetFromVector(np.r_[probability, adjustment])
 
     def _grasp_pose(self, context) -> np.ndarray:
         X_WG = self._poses_port.Eval(context)[self._grasp_body_index] @ self._X_BG

@@ -37,7 +37,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
 from drake_grasp.motion import REST_POSITIONS, WSG_OPEN_GAP_M, joint_trajectory
-from drake_grasp.plans import GraspPlan, Judge, check_selection
+from drake_grasp.plans import ADVICE_SIZE, GraspPlan, Judge, check_selection
 
 # The paper's rig closed the fingers at 80 mm/s (docs/hardware.md).
 CLOSING_SPEED_M_PER_S = 0.08
@@ -85,6 +85,9 @@ class Attempt:
     score: float | None  # predicted success at Tb (None: no judge)
     accepted: bool
     tb_s: float  # simulated time of Tb
+    # A regrasp policy's: the classifier's regrasp_advice at a rejected Tb, [rated probability,
+    # dx, dy, dz, dphi, dF] (classifier.py); None otherwise.
+    advice: np.ndarray | None = None
 
 
 @dc.dataclass
@@ -155,6 +158,7 @@ class GraspMachine(LeafSystem):
         - wsg_force
         - depth_image (only if the source observes the scene)
         - success_probability (only with a judge that reads it)
+        - regrasp_advice (only with a source that reads it: a regrasp policy)
         output_ports:
         - arm_position
         - wsg_position
@@ -181,6 +185,9 @@ class GraspMachine(LeafSystem):
         self._probability_port = None
         if judge is not None and judge.reads_probability:
             self._probability_port = self.DeclareVectorInputPort("success_probability", 1)
+        self._advice_port = None
+        if getattr(source, "reads_advice", False):
+            self._advice_port = self.DeclareVectorInputPort("regrasp_advice", ADVICE_SIZE)
         # The trial's seed words (the source turns them into random streams); [threshold, cap].
         self._trial_index = self.DeclareNumericParameter(BasicVector(np.zeros(source.seed_words)))
         judge_values = [judge.threshold, float(judge.max_attempts)] if judge is not None else [0.0, 1.0]
@@ -323,7 +330,8 @@ class GraspMachine(LeafSystem):
 
     def _take_next(self, context, new: GraspState) -> bool:
         """The source's next grasp into `new`; False: it has none (the reason is kept)."""
-        proposal = self._source.next(new.fit, new.history, self.trial_words(context), len(new.attempts))
+        advice = {"advice": new.attempts[-1].advice if new.attempts else None} if self._advice_port is not None else {}
+        proposal = self._source.next(new.fit, new.history, self.trial_words(context), len(new.attempts), **advice)
         new.plan_failures += proposal.plan_failures
         new.failure = proposal.failure or new.failure
         if proposal.plan is None:
@@ -337,12 +345,17 @@ class GraspMachine(LeafSystem):
         score = None
         if self._probability_port is not None:
             score = float(self._probability_port.Eval(context)[0])
-        threshold, _ = self.judge_settings(context)
+        threshold, cap = self.judge_settings(context)
         if self._judge is not None and not self._judge.reads_probability:
             accepted = len(new.attempts) == self._judge.lift_at  # scripted (plans.Judge)
         else:
             accepted = score is None or score >= threshold
-        new.attempts = new.attempts + (Attempt(new.theta, score, accepted, t),)
+            # A regrasp policy lifts its last allowed closure whatever the score (plans.Judge).
+            accepted = accepted or (self._judge is not None and self._judge.lift_last and len(new.attempts) + 1 >= cap)
+        advice = None
+        if not accepted and self._advice_port is not None:
+            advice = np.array(self._advice_port.Eval(context), float)
+        new.attempts = new.attempts + (Attempt(new.theta, score, accepted, t, advice),)
         if accepted:
             new.trajectory = joint_trajectory([new.plan.q_grasp, new.plan.q_lift], t,
                                               speed_fraction=new.plan.speed_fraction)

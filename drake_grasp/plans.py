@@ -26,6 +26,12 @@ DEFAULT_MAX_ATTEMPTS = 50  # the paper's longest trial needed 45 grasps
 # sigmoid(logit / T) with the checkpoint's temperature (training/calibration.py); "raw", the plain
 # sigmoid(logit), as the paper thresholds it (issue 28: Table 2 under both rules).
 PROBABILITY_RULES = ("calibrated", "raw")
+# How an evaluation chooses its grasps: "select", the paper's selection (a proposer, judged at the
+# threshold, up to a cap); "regrasp", the regrasp policy (selection/regrasp_policy.py; issue 32).
+POLICIES = ("select", "regrasp")
+# A regrasp policy's advice at a rejected Tb (classifier.py regrasp_advice): [the rating of the
+# best adjustment, dx, dy, dz, dphi, dF] in the gripper frame (drake_grasp/adjustments.py).
+ADVICE_SIZE = 6
 
 
 @dc.dataclass(frozen=True)
@@ -81,6 +87,7 @@ class Judge:
     """Lift a closed grasp only if the success probability is at least `threshold`; give up
     after `max_attempts` rejected closures (both defaults of context parameters).
 
+    `lift_last`: lift the last allowed closure instead of giving up (a regrasp policy's).
     `lift_at`: a scripted verdict instead: release every closure before closure `lift_at`
     (0-based) and lift that one, reading no probability (a regrasp trial of the collection
     observes its first closure and lifts the adjusted one: collection/regrasp.py)."""
@@ -88,6 +95,9 @@ class Judge:
     threshold: float = DEFAULT_THRESHOLD
     max_attempts: int = DEFAULT_MAX_ATTEMPTS
     lift_at: int | None = None
+    # A regrasp policy's rule (issue 32): the last of the max_attempts closures is lifted whatever
+    # its probability ("at most max_attempts - 1 regrasps, then lift"), not given up.
+    lift_last: bool = False
 
     def __post_init__(self):
         check_selection(self.threshold, self.max_attempts)

@@ -102,6 +102,9 @@ class GraspWorld:
                             self.classifier.GetInputPort("take_reference"))
             builder.Connect(self.classifier.GetOutputPort("success_probability"),
                             self.machine.GetInputPort("success_probability"))
+            if self.machine.HasInputPort("regrasp_advice"):  # a regrasp policy (selection/regrasp_policy.py)
+                builder.Connect(self.classifier.GetOutputPort("regrasp_advice"),
+                                self.machine.GetInputPort("regrasp_advice"))
         d = self.station.diagram
         for source_port, sink in (("arm_position", "sawyer.position"), ("wsg_position", "wsg.position"),
                                   ("wsg_force_limit", "wsg.force_limit")):
@@ -112,6 +115,8 @@ class GraspWorld:
         if self.classifier is not None:
             for name in self.classifier.modalities:
                 modality = modalities.get(name)
+                if not modality.input_port:  # the adjustment: given by the policy, not sensed
+                    continue
                 builder.Connect(d.GetOutputPort(modality.station_port),
                                 self.classifier.GetInputPort(modality.input_port))
             pose_port = modalities.get("pose")

@@ -2,11 +2,13 @@
 (docs/decisions.md, "Closed-loop grasp selection").
 
     drake-grasp evaluate --model RUN|baseline --objects heldout --trials-per-object 10 --out DIR
+                         [--policy select|regrasp] [--regrasps K]
                          [--workers K] [--proposer random|cem] [--threshold 0.9] [--max-attempts 50]
                          [--seed 0] [--device cpu|cuda|auto] [--probability calibrated|raw] [--scenario FILE]
                          [--meshcat] [--json]
                          [--backend local|ray] [--ray-address ADDR]
     drake-grasp table2 --models RUN1,RUN2,... --out DIR [--proposers random,cem] [--probabilities calibrated,raw]
+                       [--regrasp-models RUN,...] [--regrasps K]
                        [same options]
 """
 
@@ -17,8 +19,9 @@ import sys
 from drake_grasp.commands import command_parser
 from drake_grasp.commands.option_groups import add_selection_options
 from drake_grasp.commands.options import add_option, backend_of, check_workers
-from drake_grasp.plans import PROBABILITY_RULES
+from drake_grasp.plans import POLICIES, PROBABILITY_RULES
 from drake_grasp.selection.proposers import PROPOSERS
+from drake_grasp.selection.regrasp_policy import DEFAULT_REGRASPS
 
 # What the commands run is imported inside them: the CLI imports every command module to build
 # its parser, and `drake-grasp --help` should not wait for torch and the object library. A model
@@ -36,6 +39,11 @@ def register(subparsers):
     parser.add_argument("--probability", default="calibrated", choices=PROBABILITY_RULES,
                         help="threshold the calibrated probability sigmoid(logit / T) (default) or the plain "
                              "sigmoid, the paper's rule")
+    parser.add_argument("--policy", default="select", choices=POLICIES,
+                        help="select: the paper's grasp selection (default); regrasp: a regrasp model's policy, "
+                             "which adjusts a rejected grasp as the model advises (issue 32)")
+    parser.add_argument("--regrasps", type=int, default=DEFAULT_REGRASPS,
+                        help=f"the regrasp policy's most regrasps before it lifts (default {DEFAULT_REGRASPS})")
     add_option(parser, "meshcat", help="show the trials in Meshcat, in real time (one worker)")
     add_option(parser, "json", help="print the summary as one JSON object")
     add_selection_options(parser)
@@ -49,6 +57,12 @@ def register(subparsers):
                        help=f"comma-separated probability rules run with every model: "
                             f"{', '.join(PROBABILITY_RULES)} (calibrated: sigmoid(logit / T); raw: the plain "
                             f"sigmoid, the paper's; default calibrated)")
+    table.add_argument("--regrasp-models", default="",
+                       help="comma-separated regrasp models' run folders (drake-grasp train --model regrasp_... "
+                            "--regrasp-data DIR), each run with the regrasp policy beside the other schemes, "
+                            "trial by trial")
+    table.add_argument("--regrasps", type=int, default=DEFAULT_REGRASPS,
+                       help=f"the regrasp policy's most regrasps before it lifts (default {DEFAULT_REGRASPS})")
     add_selection_options(table)
 
 
@@ -83,7 +97,7 @@ def run_evaluate(args) -> int:
     plan, backend = _plan(args), backend_of(args)
     scheme = Scheme(args.model, proposer=args.proposer, threshold=args.threshold, max_attempts=args.max_attempts,
                     device=args.device, reobserve=not args.no_reobserve, probability=args.probability,
-                    loader=_loader([args.model], args.allow_mixed_sensors))
+                    policy=args.policy, regrasps=args.regrasps, loader=_loader([args.model], args.allow_mixed_sensors))
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import StartMeshcat
@@ -112,6 +126,7 @@ def run_table2(args) -> int:
 
     plan, backend = _plan(args), backend_of(args)
     models = [m.strip() for m in args.models.split(",") if m.strip()]
+    regrasp_models = [m.strip() for m in args.regrasp_models.split(",") if m.strip()]
     if not models:
         raise ValueError("--models is empty")
     proposers = tuple(p.strip() for p in args.proposers.split(",") if p.strip())
@@ -122,8 +137,8 @@ def run_table2(args) -> int:
     unknown = sorted(set(rules) - set(PROBABILITY_RULES))
     if unknown or not rules:
         raise ValueError(f"--probabilities: unknown {unknown or 'none given'} (known: {', '.join(PROBABILITY_RULES)})")
-    result = run(models, plan, args.out, loader=_loader(models, args.allow_mixed_sensors), proposers=proposers,
-                 probabilities=rules,
+    result = run(models, plan, args.out, loader=_loader(models + regrasp_models, args.allow_mixed_sensors),
+                 proposers=proposers, probabilities=rules, regrasp_models=regrasp_models, regrasps=args.regrasps,
                  threshold=args.threshold, max_attempts=args.max_attempts, device=args.device,
                  workers=args.workers or 1, progress=not args.no_progress, reobserve=not args.no_reobserve,
                  backend=backend)

@@ -31,12 +31,14 @@ from drake_grasp import __version__, storage
 from drake_grasp.collection.portable import PortableScenario, portable
 from drake_grasp.config_checks import check_run_plan
 from drake_grasp.locking import output_lock
-from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, PROBABILITY_RULES, check_selection
+from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, POLICIES, PROBABILITY_RULES, check_selection
 from drake_grasp.pool import Backend, exit_if_orphaned, run_tasks, worker_state
 from drake_grasp.scenario import load_scenario, resolved_scenario_hash
 from drake_grasp.selection.proposers import PROPOSERS
+from drake_grasp.selection.regrasp_policy import DEFAULT_REGRASPS, regrasp_judge
 from drake_grasp.selection.scorer import ScorerLoader
 from drake_grasp.selection.world import EvalTrialSpec, EvaluationWorld
+from drake_grasp.variants import REGRASP_NETWORKS
 
 TRIALS = "trials.jsonl"
 SUMMARY = "evaluation.json"
@@ -54,6 +56,10 @@ class Scheme:
     # (selection/selector.py; docs/decisions.md, "Re-observing the object between closures").
     reobserve: bool = True
     probability: str = "calibrated"  # one of PROBABILITY_RULES
+    # "select": the paper's selection (proposer, threshold, max_attempts); "regrasp": the regrasp
+    # policy with at most `regrasps` regrasps (regrasp_policy.py; a regrasp model's scheme).
+    policy: str = "select"
+    regrasps: int = DEFAULT_REGRASPS
     # How `model` becomes a scorer (training.scorer.CHECKPOINTS); needed unless baseline. Not part
     # of what the scheme is: excluded from equality and from to_dict().
     loader: ScorerLoader | None = dc.field(default=None, compare=False, repr=False)
@@ -67,6 +73,15 @@ class Scheme:
             raise ValueError(f"--device must be cpu, cuda, cuda:N or auto, got {self.device!r}")
         if self.probability not in PROBABILITY_RULES:
             raise ValueError(f"--probability must be one of {', '.join(PROBABILITY_RULES)}, got {self.probability!r}")
+        if self.policy not in POLICIES:
+            raise ValueError(f"--policy must be one of {', '.join(POLICIES)}, got {self.policy!r}")
+        if self.policy == "regrasp":
+            regrasp_judge(self.threshold, self.regrasps)  # checks the count
+            if self.is_baseline:
+                raise ValueError("--policy regrasp needs a regrasp model (--model RUN), not the baseline")
+            if self.loader is not None and self.variant() not in REGRASP_NETWORKS:
+                raise ValueError(f"--policy regrasp needs a regrasp model ({', '.join(REGRASP_NETWORKS)}); "
+                                 f"{self.model} holds {self.variant()}")
         if not self.is_baseline:
             if self.loader is None:
                 raise ValueError(f"scheme {self.model!r}: a model scheme needs a scorer loader "
@@ -91,7 +106,7 @@ class Scheme:
 
     def name(self, variant: str | None = None) -> str:
         """A short label: baseline, or the variant (+cem with the cross-entropy proposer)."""
-        return scheme_label(variant or self.variant(), self.proposer, self.probability)
+        return scheme_label(variant or self.variant(), self.proposer, self.probability, self.policy)
 
     def identity(self) -> dict:
         """What makes two runs of the scheme the same: the checkpoint's bytes, not its path."""
@@ -99,15 +114,23 @@ class Scheme:
         values.pop("device")  # a GPU and a CPU give the same verdicts up to rounding
         if self.is_baseline or self.probability == "calibrated":
             values.pop("probability")  # what evaluations made before the rule existed did: still reused
+        if self.policy == "select":  # likewise for evaluations made before the regrasp policy
+            values.pop("policy")
+            values.pop("regrasps")
+        else:  # the regrasp policy neither proposes at random after its first grasp nor re-observes
+            values.pop("max_attempts")
         if not self.is_baseline:
             values["model"] = hashlib.sha256(self.checkpoint().read_bytes()).hexdigest()[:16]
         return values
 
 
-def scheme_label(variant: str, proposer: str, probability: str = "calibrated") -> str:
-    """'vision', 'vision+cem', 'vision+raw' (the plain sigmoid), 'vision+cem+raw'; 'baseline'."""
+def scheme_label(variant: str, proposer: str, probability: str = "calibrated", policy: str = "select") -> str:
+    """'vision', 'vision+cem', 'vision+raw' (the plain sigmoid), 'vision+cem+raw'; 'baseline';
+    a regrasp policy's 'regrasp_tactile+regrasp' (its proposer is not used)."""
     if variant == "baseline":
         return variant
+    if policy == "regrasp":
+        return variant + "+regrasp" + ("" if probability == "calibrated" else "+raw")
     return variant + ("" if proposer == "random" else f"+{proposer}") + ("" if probability == "calibrated" else "+raw")
 
 
@@ -193,8 +216,9 @@ def _world(plan: EvaluationPlan, scheme: Scheme, object_id: str, sent: PortableS
                                          proposer=scheme.proposer, threshold=scheme.threshold,
                                          max_attempts=scheme.max_attempts, reobserve=scheme.reobserve,
                                          meshcat=meshcat,
+                                         regrasps=scheme.regrasps if scheme.policy == "regrasp" else None,
                                          scheme_name=scheme_label(scorer.variant if scorer else "baseline",
-                                                                  scheme.proposer, scheme.probability))
+                                                                  scheme.proposer, scheme.probability, scheme.policy))
         state["key"] = key
     return state["world"]
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from drake_grasp import stats, storage, variants
 from drake_grasp.locking import output_lock
+from drake_grasp.selection.regrasp_policy import DEFAULT_REGRASPS
 from drake_grasp.selection.runner import EvaluationPlan, Scheme, evaluate, read_outcomes
 
 BASELINE_LABEL = "Data collection"  # the paper's name for the scheme without a model
@@ -32,6 +33,7 @@ def label(name: str) -> str:
     variant, *options = name.split("+")
     text = BASELINE_LABEL if variant == "baseline" else variants.label(variant)
     text += " (CEM search)" if "cem" in options else ""
+    text += " (regrasp policy)" if "regrasp" in options else ""
     return text + (", plain sigmoid (the paper's rule)" if "raw" in options else "")
 
 
@@ -98,26 +100,39 @@ def read_statistics(result: dict, folder) -> dict:
 
 def run_table2(models, plan: EvaluationPlan, out_dir, *, loader=None, proposers=("random",),
                probabilities=("calibrated",), threshold=0.9, max_attempts=50, device="cpu", workers=1, progress=True,
-               reobserve=True, backend="local") -> dict:
+               reobserve=True, backend="local", regrasp_models=(), regrasps=DEFAULT_REGRASPS) -> dict:
     """`models`: training run folders, made scorers by `loader` (training.scorer.CHECKPOINTS);
     every model runs with each of `proposers` and each of `probabilities` (runner.PROBABILITY_RULES:
     its calibrated probability, the paper's plain sigmoid); reobserve: every scheme re-images the
     scene between closures (runner.Scheme); backend: drake_grasp.pool's, for every scheme's
-    evaluation (runner.evaluate)."""
+    evaluation (runner.evaluate). `regrasp_models`: regrasp models' run folders, each run with the
+    regrasp policy (at most `regrasps` regrasps; regrasp_policy.py) under each of `probabilities`,
+    paired with the other schemes trial by trial (issue 32)."""
     with output_lock(out_dir, "table2"):
-        return _run_table2(models, plan, Path(out_dir), loader=loader, proposers=proposers,
-                           probabilities=probabilities, threshold=threshold, max_attempts=max_attempts, device=device,
+        schemes = _schemes(models, regrasp_models, loader=loader, proposers=proposers, probabilities=probabilities,
+                           threshold=threshold, max_attempts=max_attempts, device=device, reobserve=reobserve,
+                           regrasps=regrasps)
+        return _run_table2(schemes, plan, Path(out_dir), threshold=threshold, max_attempts=max_attempts,
                            workers=workers, progress=progress, reobserve=reobserve, backend=backend)
 
 
-def _run_table2(models, plan, out_dir: Path, *, loader, proposers, probabilities, threshold, max_attempts, device,
-                workers, progress, reobserve, backend) -> dict:
+def _schemes(models, regrasp_models, *, loader, proposers, probabilities, threshold, max_attempts, device, reobserve,
+             regrasps) -> list:
     schemes = [Scheme("baseline", threshold=threshold, max_attempts=max_attempts, reobserve=reobserve)]
     for model in models:
         for probability in probabilities:
             for proposer in proposers:
                 schemes.append(Scheme(model, proposer=proposer, threshold=threshold, max_attempts=max_attempts,
                                       device=device, reobserve=reobserve, probability=probability, loader=loader))
+    for model in regrasp_models:
+        for probability in probabilities:
+            schemes.append(Scheme(model, threshold=threshold, max_attempts=max_attempts, device=device,
+                                  probability=probability, policy="regrasp", regrasps=regrasps, loader=loader))
+    return schemes
+
+
+def _run_table2(schemes, plan, out_dir: Path, *, threshold, max_attempts, workers, progress, reobserve,
+                backend) -> dict:
     start = time.perf_counter()
     rows, names, folders = [], [], []
     for scheme in schemes:
@@ -131,15 +146,16 @@ def _run_table2(models, plan, out_dir: Path, *, loader, proposers, probabilities
     for summary, mine in zip(rows[1:], outcomes[1:]):
         summary["vs_baseline"] = paired(outcomes[0], mine)
     for k, summary in enumerate(rows):  # each cross-entropy search against the same model's random search
-        if summary["scheme"]["proposer"] != "random":
+        if summary["scheme"]["proposer"] != "random" and summary["scheme"].get("policy", "select") == "select":
             for j, other in enumerate(rows):
                 if (other["scheme"]["model"] == summary["scheme"]["model"] and other["scheme"]["proposer"] == "random"
-                        and _rule(other) == _rule(summary)):
+                        and _rule(other) == _rule(summary) and other["scheme"].get("policy", "select") == "select"):
                     summary["vs_random"] = paired(outcomes[j], outcomes[k])
     result = {"objects": list(plan.object_ids), "plan": plan.identity(), "threshold": threshold,
               "max_attempts": max_attempts, "reobserve": reobserve, "seconds": time.perf_counter() - start,
               "rows": [{"scheme": folder, "label": label(s["name"]), "model": s["scheme"]["model"],
                         "proposer": s["scheme"]["proposer"], "probability": _rule(s),
+                        "policy": s["scheme"].get("policy", "select"), "regrasps": s["scheme"].get("regrasps"),
                         "per_object": {o: s["per_object"][o]["success_rate"] for o in plan.object_ids},
                         "total_success": s["total_success"], "mean_attempts": s["mean_attempts"],
                         "median_attempts": s["median_attempts"], "max_attempts_used": s["max_attempts_used"],
@@ -257,3 +273,4 @@ def plot(result: dict, path: Path) -> None:
     with storage.replacing(path) as tmp:
         fig.savefig(tmp, dpi=120)
     plt.close(fig)
+

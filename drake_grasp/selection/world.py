@@ -29,6 +29,7 @@ from drake_grasp.plans import DEFAULT_MAX_ATTEMPTS, DEFAULT_THRESHOLD, Judge
 from drake_grasp.rig import draw_placement
 from drake_grasp.scenario import depth_camera
 from drake_grasp.selection.proposers import make_proposer
+from drake_grasp.selection.regrasp_policy import RegraspPolicy, regrasp_judge
 from drake_grasp.selection.selector import ProposedGrasps
 from drake_grasp.world import GraspWorld
 
@@ -83,9 +84,17 @@ class TrialOutcome:
     # Per re-observation after a rejected closure (selector.Reobservation): closures before it,
     # how far the fresh fit's centre lay from the fit in use (m), and whether it replaced it.
     reobservations: list = dc.field(default_factory=list)
+    # A regrasp policy's advice at each rejected closure ([rated probability, dx, dy, dz, dphi, dF];
+    # None where there was none): regrasp_policy.py.
+    advice: list = dc.field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return dc.asdict(self)
+        """The outcome's fields; `advice` only where some closure had one, so the trials of the
+        paper's schemes are written as they were before regrasping existed."""
+        values = dc.asdict(self)
+        if all(a is None for a in values["advice"]):
+            values.pop("advice")
+        return values
 
 
 def planar_displacement(X_WO_a, X_WO_b) -> tuple:
@@ -103,14 +112,23 @@ class EvaluationWorld:
 
     def __init__(self, scenario, *, scorer=None, proposer: str = "random", threshold: float = DEFAULT_THRESHOLD,
                  max_attempts: int = DEFAULT_MAX_ATTEMPTS, scheme_name: str = "", reobserve: bool = True,
-                 meshcat=None):
-        self.threshold, self.max_attempts = threshold, max_attempts
-        self.scheme_name = scheme_name or (getattr(scorer, "variant", "model") if scorer else "baseline")
+                 meshcat=None, regrasps: int | None = None):
+        """regrasps: None, the paper's selection (proposer, threshold, max_attempts); K, the regrasp
+        policy with at most K regrasps (regrasp_policy.py; an action-conditioned scorer)."""
         procedure = scenario.procedure
         planner = CylinderGraspPlanner(depth_camera_config=depth_camera(scenario), lift_m=procedure.lift_m,
                                        hold_s=procedure.hold_s)
-        judge = Judge(threshold, max_attempts) if scorer is not None else None
-        source = ProposedGrasps(planner, make_proposer(proposer, planner), reobserve=reobserve)
+        if regrasps is not None:
+            if not getattr(scorer, "rates_adjustments", False):
+                raise ValueError("the regrasp policy needs an action-conditioned model (a regrasp model: "
+                                 "drake-grasp train --model regrasp_...)")
+            judge, source = regrasp_judge(threshold, regrasps), RegraspPolicy(planner)
+        else:
+            judge = Judge(threshold, max_attempts) if scorer is not None else None
+            source = ProposedGrasps(planner, make_proposer(proposer, planner), reobserve=reobserve)
+        self.threshold = threshold
+        self.max_attempts = judge.max_attempts if judge is not None else max_attempts
+        self.scheme_name = scheme_name or (getattr(scorer, "variant", "model") if scorer else "baseline")
         self.world = GraspWorld(scenario, source=source, judge=judge, scorer=scorer, meshcat=meshcat)
         self.station = self.world.station
 
@@ -134,6 +152,7 @@ class EvaluationWorld:
         outcome.thetas = [[float(v) for v in a.theta] for a in state.attempts]
         outcome.plan_failures = state.plan_failures
         outcome.reobservations = [r.to_dict() for r in state.observations]
+        outcome.advice = [None if a.advice is None else [float(v) for v in a.advice] for a in state.attempts]
         outcome.score_s = world.classifier.seconds if world.classifier is not None else 0.0
         outcome.failure = outcome.failure or state.failure
         outcome.sim_s = float(world.context.get_time())
