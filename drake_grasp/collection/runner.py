@@ -47,6 +47,10 @@ from drake_grasp.scenario import Scenario, gelsight_sensors, load_scenario, reso
 DEFAULT_SHARD_SIZE = 16
 
 
+# Identity keys a manifest written before they existed lacks, with the value it then had: a
+# dataset collected before regrasp trials existed is a single-grasp one.
+IDENTITY_DEFAULTS = {"regrasp": False}
+
 @dc.dataclass(frozen=True)
 class CollectionPlan:
     object_ids: tuple
@@ -94,11 +98,9 @@ class CollectionPlan:
     def identity(self) -> dict:
         """What a resumed run must agree on (trial count may grow: more trials extend it), the
         sensor models included: one dataset never mixes shards of two versions."""
-        identity = {"object_ids": list(self.object_ids), "seed": self.seed, "shard_size": self.shard_size,
-                    "scenario_hash": self.scenario_hash(), "software_version": __version__,
-                    SENSOR_MODELS_ATTR: self.sensor_models()}
-        # Only a regrasp collection says so: the identity of every single-grasp dataset stays as it was.
-        return {**identity, "regrasp": True} if self.regrasp else identity
+        return {"object_ids": list(self.object_ids), "seed": self.seed, "shard_size": self.shard_size,
+                "scenario_hash": self.scenario_hash(), "software_version": __version__,
+                SENSOR_MODELS_ATTR: self.sensor_models(), "regrasp": self.regrasp}
 
     def scenario_hash(self) -> str:
         """Of the scenario's text (it reads no sensor file: a worker computes it too)."""
@@ -124,10 +126,11 @@ def scenario_for(plan: CollectionPlan, object_id: str, scenario_yaml: str | None
 def _world_for(plan: CollectionPlan, object_id: str, scenario_yaml: str):
     """This process's station for the object: built once per object, reused by its shards."""
     state = worker_state("collection")
-    if state.get("object_id") != (object_id, plan.regrasp):
+    world_key = (object_id, plan.regrasp)
+    if state.get("world_key") != world_key:
         scenario = scenario_for(plan, object_id, scenario_yaml)
         state["world"] = CollectionWorld(scenario, object_description(scenario), regrasp=plan.regrasp)
-        state["object_id"] = (object_id, plan.regrasp)
+        state["world_key"] = world_key
     return state["world"]
 
 
@@ -171,9 +174,8 @@ def _open_manifest(out_dir: Path, plan: CollectionPlan) -> dict:
     identity = plan.identity()
     if (out_dir / "manifest.json").is_file():
         manifest = read_manifest(out_dir)
-        different = [key for key, value in identity.items() if manifest.get(key) != value]
-        if manifest.get("regrasp", False) != plan.regrasp and "regrasp" not in different:
-            different.append("regrasp")  # a single-grasp plan's identity names no regrasp key
+        different = [key for key, value in identity.items()
+                     if manifest.get(key, IDENTITY_DEFAULTS.get(key)) != value]
         if different:
             raise ValueError(f"{out_dir} holds a different collection ({', '.join(different)} differ); "
                              f"use another --out or the original options")

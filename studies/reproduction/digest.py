@@ -24,7 +24,6 @@ datasets differs between two runs (machines, commits).
 import argparse
 import hashlib
 import json
-import platform
 from pathlib import Path
 
 import h5py
@@ -93,16 +92,6 @@ def study_digest(study_dir) -> dict:
             "table1": table1_digest(study_dir / "table1"), "table2": table2_digest(study_dir / "table2")}
 
 
-def _cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def machine_kind() -> dict:
     """What decides how this machine rounds: the CPU, OpenBLAS's kernel for it, the widest SIMD
     loops numpy dispatches to and torch's CPU capability (each picked at run time by CPU)."""
@@ -110,12 +99,14 @@ def machine_kind() -> dict:
     import torch
     from threadpoolctl import threadpool_info  # scikit-learn's dependency, so always installed
 
+    from training.machine import cpu_model  # torch, which this function reads anyway
+
     features = numpy._core._multiarray_umath.__cpu_features__
     widest = [name for name in ("AVX512_SPR", "AVX512_ICL", "AVX512_SKX", "AVX512F", "AVX2", "AVX", "SSE42")
               if features.get(name)]
     blas = sorted({f"{i['internal_api']}:{i.get('architecture')}" for i in threadpool_info()
                    if i.get("user_api") == "blas"})
-    return {"cpu": _cpu_model(), "blas": ",".join(blas) or "none", "numpy_simd": widest[0] if widest else "baseline",
+    return {"cpu": cpu_model(), "blas": ",".join(blas) or "none", "numpy_simd": widest[0] if widest else "baseline",
             "torch": torch.backends.cpu.get_cpu_capability()}
 
 
