@@ -6,6 +6,8 @@ Writes three PNGs to --out: `<name>_raw.png` (the sensor image), `<name>_differe
 
 Sources of contact, one at a time: --probe (a rigid sphere, flat round punch, box edge or
 textured plate) or --object ID (a catalog object, once drake_grasp.objects provides it).
+--drag-m X then drags the pressed probe by X along x_S and draws the gel's markers, displaced by
+its shear (drake_grasp/gelsight/markers.py, docs/gelsight_markers.md); without it nothing changes.
 Data collection adds --trial DIR:INDEX to the same group (docs/decisions.md, "Data collection").
 """
 
@@ -40,6 +42,10 @@ def register(subparsers) -> None:
     press.add_argument("--depth", type=float,
                        help="depth of the probe's lowest point below the face, metres (default 0.0005)")
     press.add_argument("--force", type=float, help="normal force to press with, newtons (depth found by bisection)")
+    parser.add_argument("--drag-m", type=float, default=None,
+                        help="after pressing, drag the probe by this many metres along x_S (negative: -x_S) and "
+                             "draw the gel's markers, displaced by its shear (the published grid when the sensor "
+                             "has none; 0: markers at rest). Default: no drag, no markers")
     parser.add_argument("--resolution-hint", type=float, default=0.0005, help="probe surface mesh edge length, metres")
     parser.add_argument("--texture-period", type=float, default=1e-3, help="textured-plate ridge period, metres")
     parser.add_argument("--texture-amplitude", type=float, default=1e-4, help="textured-plate ridge height, metres")
@@ -93,6 +99,7 @@ def _common(args) -> dict:
         snapshot=args.snapshot,
         size=_parse_size(args.size),
         out_dir=Path(args.out),
+        drag_m=args.drag_m,
     )
 
 
@@ -105,6 +112,13 @@ def _report(args, result: dict) -> int:
             f"contact area {result['contact_area_m2'] * 1e6:.2f} mm^2, max indentation "
             f"{result['max_indentation_m'] * 1e3:.3f} mm"
         )
+        if "drag_m" in result:
+            print(
+                f"dragged {result['drag_m'] * 1e3:.3f} mm: tangential force {result['tangential_force_n'][0]:.3f} N "
+                f"(sliding {result['drake_sliding_force_n'][0]:.3f} N), stick fraction {result['stick_fraction']:.2f}, "
+                f"markers imply {result['marker_implied_force_n'][0]:.3f} N, largest marker displacement "
+                f"{result['max_marker_displacement_m'] * 1e3:.3f} mm"
+            )
         for path in result["files"]:
             print(f"wrote {path}")
     return 0
@@ -126,15 +140,28 @@ def render_probe(
     size=(240, 320),
     out_dir=Path("out/render"),
     object_model=None,
+    drag_m=None,
+    markers=None,
 ) -> dict:
-    """Build the probe scene, press, write the PNGs and return the figures (SI units)."""
+    """Build the probe scene, press, write the PNGs and return the figures (SI units).
+
+    drag_m: drag the pressed probe by this many metres along x_S and draw the gel's markers,
+    displaced by its shear; markers: the gelsight.markers.MarkerPattern to draw (default: the
+    sensor's, else the published grid). With neither, the images are the sensor's own."""
     from drake_grasp.gelsight.optics import OpticsConfig
     from drake_grasp.gelsight.probe import build_probe_scene
 
     _check_depth(depth_m)
+    if drag_m is not None and not np.isfinite(drag_m):
+        raise ValueError(f"--drag-m must be a finite number of metres, got {drag_m}")
     spec = _probe_spec(probe, radius_m, resolution_hint_m, texture_period_m, texture_amplitude_m, object_model)
-    scene = build_probe_scene(probe=spec, optics=OpticsConfig().with_resolution(*size), seed=seed, side=side)
+    optics = OpticsConfig().with_resolution(*size)
+    scene = build_probe_scene(probe=spec, optics=optics, seed=seed, side=side)
     depth_m, frame, no_contact = _press(scene, depth_m, force_n, generation, snapshot)
+    marker_figures = {}
+    if drag_m is not None or markers is not None:
+        frame, no_contact, marker_figures = _drag_markers(scene, frame, no_contact, drag_m or 0.0,
+                                                          _marker_pattern(markers, optics))
     name = f"{probe if object_model is None else object_model.object_id}_{side}"
     files = _write_pngs(Path(out_dir), name, frame, no_contact)
     result = {
@@ -146,6 +173,7 @@ def render_probe(
         "generation": generation,
         "size": list(size),
         **_frame_figures(frame, size),
+        **marker_figures,
         "files": files,
     }
     if probe in ("sphere", "cylinder"):
@@ -185,6 +213,45 @@ def _press(scene, depth_m, force_n, generation, snapshot):
     scene.set_depth(depth_m)
     frame = sensor.frame(context)
     return depth_m, frame, sensor.renderer(generation).no_contact_image(snapshot)
+
+
+def _marker_pattern(markers, optics):
+    """The pattern to draw: the one given, else the sensor's, else the published grid."""
+    from drake_grasp.gelsight.markers import MarkerPattern
+
+    return markers or MarkerPattern.from_sensor_parameters(optics) or MarkerPattern()
+
+
+def _drag_markers(scene, frame, no_contact, drag_m: float, pattern):
+    """(frame with markers, no-contact image with markers at rest, figures): the pressed probe
+    dragged by drag_m along x_S. Drake gives the sliding friction (the probe sliding along the
+    drag at probe.DRAG_SPEED_M_PER_S), the gel's layer the partial slip and the markers' shift."""
+    from dataclasses import replace
+
+    from drake_grasp.gelsight import markers as mk
+    from drake_grasp.gelsight import pad
+
+    pad_spec = pad.PadSpec()
+    face = (pad_spec.face_length_m, pad_spec.face_width_m)
+    h, w = frame.pressure_pa.shape
+    layer = mk.TangentialLayer.for_pad(pad_spec, (h, w), (face[0] / w, face[1] / h))
+    drag = np.array([drag_m, 0.0])
+    force_S = scene.sliding_force_S(drag) if drag_m else np.zeros(3)
+    ratio = force_S[:2] / -force_S[2] if force_S[2] < 0 else np.zeros(2)  # friction per unit pressure
+    traction = mk.drag_traction(frame.pressure_pa, drag, ratio, layer)
+    rest = pattern.rest_positions_m(face)
+    shift = mk.marker_displacements(pattern, traction, layer, face)
+    figures = {
+        "drag_m": float(drag_m),
+        "markers": {"spacing_m": pattern.spacing_m, "dot_radius_m": pattern.dot_radius_m, "count": len(rest)},
+        "drake_sliding_force_n": [float(v) for v in force_S[:2]],
+        "tangential_force_n": [float(v) for v in traction.sum(axis=(0, 1)) * (face[0] / w) * (face[1] / h)],
+        "marker_implied_force_n": [float(v) for v in mk.implied_tangential_force(shift, pattern.spacing_m**2, layer)],
+        "stick_fraction": mk.stick_fraction(traction, frame.pressure_pa, ratio),
+        "max_marker_displacement_m": float(np.hypot(shift[:, 0], shift[:, 1]).max()),
+    }
+    marked = replace(frame, rgb=mk.draw_markers(frame.rgb, rest + shift, pattern, face))
+    return marked, mk.draw_markers(no_contact, rest, pattern, face), figures
 
 
 def _frame_figures(frame, size) -> dict:

@@ -28,6 +28,7 @@ from pydrake.geometry import (
     Sphere,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlantSceneGraph,
@@ -52,6 +53,12 @@ PLATE_THICKNESS_M = 0.004
 # How far a press by force may push a probe into the backing (several times what 80 N, the WSG's
 # largest grip, needs on the smallest probe): beyond it the force is called out of reach.
 MAX_BACKING_DEPTH_M = 0.002
+# How fast a dragged probe slides when its friction is read (sliding_force_S). Drake's friction
+# is regularised, mu 2/pi atan(v / v_s): measured on this plant (a flat punch) it is half its
+# plateau at 0.1 mm/s, so v_s = 1e-4 m/s and at 1 cm/s it is 99.4% of mu. Slow enough that
+# Hunt-Crossley damping, (1 - d v_n) with d = 5 s/m, changes the pressure on a sphere's slopes
+# by under 3%.
+DRAG_SPEED_M_PER_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -131,6 +138,33 @@ class ProbeScene:
             sign = 1.0 if surface.id_M() in pad_ids else -1.0
             total += -sign * float(f_W @ z_W)
         return total
+
+    def sliding_force_S(self, direction_S, speed_m_per_s: float = DRAG_SPEED_M_PER_S) -> np.ndarray:
+        """Drake's contact force on the pad (gel and backing) in the face frame S, newtons, while
+        the probe slides over it along direction_S (x_S, y_S) at speed_m_per_s; its pose, and so
+        the pressure field and the image, stay as they are, and it is left at rest afterwards.
+
+        The plant is continuous, so its friction is a function of the slip velocity: Drake's
+        regularised Coulomb law, traction mu 2/pi atan(|v_t| / v_s) p along the slip on every
+        face of the contact surface (its hydroelastic traction calculator)."""
+        direction = np.array([direction_S[0], direction_S[1], 0.0], dtype=float)
+        norm = float(np.linalg.norm(direction))
+        if not norm > 0:
+            raise ValueError("the sliding direction must be a non-zero vector")
+        R_WS = self.X_WS.rotation().matrix()
+        velocity = SpatialVelocity(np.zeros(3), R_WS @ (direction * (speed_m_per_s / norm)))
+        self.plant.SetFreeBodySpatialVelocity(self.plant_context, self.probe_body, velocity)
+        try:
+            results = self.plant.get_contact_results_output_port().Eval(self.plant_context)
+            pad_ids = (self.gel_geometry_id, self.backing_geometry_id)
+            f_W = np.zeros(3)
+            for i in range(results.num_hydroelastic_contacts()):
+                info = results.hydroelastic_contact_info(i)
+                sign = 1.0 if info.contact_surface().id_M() in pad_ids else -1.0  # F_Ac_W acts on M's body
+                f_W += sign * info.F_Ac_W().translational()
+        finally:
+            self.plant.SetFreeBodySpatialVelocity(self.plant_context, self.probe_body, SpatialVelocity.Zero())
+        return R_WS.T @ f_W
 
     def find_depth_for_force(self, force_n: float, tol_n: float = 1e-3) -> float:
         """Bisect the depth whose Drake normal force is force_n (monotonic in depth: the gel's
