@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from drake_grasp.cli import main
+from drake_grasp.dataset import Dataset
 from drake_grasp.selection.table2 import statistics
 from drake_grasp.stats import VERDICT_RULE
 from studies.reproduction import report
@@ -207,6 +208,25 @@ def test_the_discussion_sets_each_table2_difference_against_the_papers():
     assert "touch + vision lifted 3 grasps and 3 of them held (100%)" in text
 
 
+def test_the_regrasp_table_sets_each_regrasp_policy_against_the_random_search_trial_by_trial():
+    outcomes = {"baseline": _scheme_trials([1, 0, 0, 0], [1] * 4),
+                "tactile_vision": _scheme_trials([1, 1, 0, 0], [1, 3, 25, 25]),
+                "regrasp_tactile_vision+regrasp": _scheme_trials([1, 1, 1, 0], [1, 2, 5, 5])}
+    rows = [{"scheme": name, "label": label, "proposer": "random", "mean_attempts": 1.0, **extra}
+            for name, label, extra in (("baseline", "Data collection", {}), ("tactile_vision", "Tactile + vision", {}),
+                                       ("regrasp_tactile_vision+regrasp", "Regrasp: tactile + vision (regrasp policy)",
+                                        {"policy": "regrasp", "regrasps": 4}))]
+    table2 = {"rows": rows, "plan": {"trials_per_object": 4}, "objects": ["a"], "max_attempts": 25}
+    lines = report.regrasp_section(table2, statistics(outcomes, 25))
+    assert "after at most 4 regrasps" in lines[2]
+    # 3 of 4 (Wilson 30-95%), 13 closures over 4 trials; against touch + vision +25 points with
+    # one trial only it held (trial 2) and none only the other: paired SE sqrt((1/4 - 1/16) / 4);
+    # against data collection +50, two discordant trials, SE sqrt((2/4 - 1/4) / 4).
+    assert ("| Regrasp: tactile + vision (regrasp policy) | 75% (30-95%) | 3.2 | 2 / 1 / 0 / 1; +25 +- 22 points, "
+            "p = 1.000 | 1 / 2 / 0 / 1; +50 +- 25 points, p = 0.500 |") in lines
+    assert report.regrasp_section({**table2, "rows": rows[:2]}, statistics(outcomes, 25)) == []
+
+
 def test_the_success_within_k_figure_draws_each_schemes_curve(tmp_path):
     outcomes = {"baseline": _scheme_trials([1, 0], [1, 1]), "tactile_vision": _scheme_trials([1, 1], [1, 3])}
     table2 = {"rows": [{"scheme": "baseline", "label": "Data collection"},
@@ -285,3 +305,23 @@ def test_the_smoke_study_runs_end_to_end_resumes_and_refuses_stale_stages(tmp_pa
 
     assert main(args + ["--set", "train.epochs=1"]) == 2  # other training inputs: an error, not a rerun
     assert "--redo table1" in capsys.readouterr().err
+
+    # Regrasping on (issue 32): the regrasp trials pair with the collection's, three regrasp models
+    # train, and Table 2 gains their policy's rows; the collection and Table 1 are reused.
+    assert main(args + ["--regrasp"]) == 2  # Table 2's inputs change: an error naming the stage to redo
+    assert "--redo table2" in capsys.readouterr().err
+    assert main(args + ["--regrasp", "--redo", "table2"]) == 0
+    log = capsys.readouterr().out
+    assert log.count(": reused") == 3 and "[2/7] regrasp_collect" in log
+    regrasp = Dataset(out / "regrasp_collect")
+    assert len(regrasp) == 12 and regrasp.has("regrasp_adjustment")
+    table2 = json.loads((out / "table2" / "table2.json").read_text())
+    regrasp_rows = [row for row in table2["rows"] if row["policy"] == "regrasp"]
+    assert [row["label"] for row in regrasp_rows][::2] == [
+        "Regrasp: tactile + vision (regrasp policy)", "Regrasp: tactile (regrasp policy)",
+        "Regrasp: vision (regrasp policy)"]
+    assert all(row["max_attempts_used"] <= get_scale("smoke").regrasps + 1 for row in regrasp_rows)
+    text = (out / "report.md").read_text()
+    assert "## Regrasping: the regrasp policy on the held-out objects" in text
+    assert "| Regrasp: tactile + vision (regrasp policy) |" in text
+    assert "--regrasp --workers 2" in text  # the command that reruns it names it

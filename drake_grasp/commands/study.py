@@ -3,9 +3,10 @@
     drake-grasp study [--scale small|paper|smoke] [--out DIR] [--workers K] [--redo STAGE]
                       [--train-config cpu|gpu|FILE] [--set key=value ...] [--device cpu|cuda]
                       [--backend local|ray] [--ray-address ADDR] [--train-launcher local|torchrun]
-                      [--nproc-per-node N] [--gelsight-sensor NAME_OR_FILE]
+                      [--nproc-per-node N] [--gelsight-sensor NAME_OR_FILE] [--regrasp | --no-regrasp]
 """
 
+import argparse
 from pathlib import Path
 
 from drake_grasp.commands import command_parser
@@ -24,7 +25,8 @@ def register(subparsers):
     add_option(parser, "out", required=False, default=None, help="output folder (default study-<scale>)")
     add_option(parser, "workers")
     parser.add_argument("--redo", default=None, help="discard this stage and all later ones, then run them "
-                                                     "(collect, table1, train, table2, figures)")
+                                                     "(collect, table1, train, table2, figures; with --regrasp also "
+                                                     "regrasp_collect, regrasp_train)")
     parser.add_argument("--train-config", default=None, help="training preset or YAML instead of the scale's")
     add_option(parser, "set")
     add_option(parser, "device", help="where Table 2 runs the models: cpu | cuda | auto (default %(default)s)")
@@ -34,6 +36,9 @@ def register(subparsers):
                         help="the GelSight sensor on both fingers, in collection and Table 2: hand-set (default), "
                              "taxim-ball-4mm (calibrated on real ball presses), or a file of `drake-grasp gelsight "
                              "calibrate`; another sensor is another dataset (another study folder)")
+    parser.add_argument("--regrasp", action=argparse.BooleanOptionalAction, default=None,
+                        help="regrasping (issue 32): regrasp trials paired with the collection's, the regrasp "
+                             "models, and their policy in Table 2 (default: the scale's; on at paper, off at small)")
     add_option(parser, "no-progress")
 
 
@@ -52,7 +57,8 @@ def run(args) -> int:
     options = StudyOptions(out=Path(args.out or f"study-{scale.name}"), scale=scale, workers=args.workers,
                            train_config=args.train_config, train_overrides=tuple(args.set), device=args.device,
                            redo=args.redo, progress=not args.no_progress, backend=backend_of(args),
-                           train_launcher=launcher_of(args), gelsight_sensor=args.gelsight_sensor)
+                           train_launcher=launcher_of(args), gelsight_sensor=args.gelsight_sensor,
+                           regrasp=args.regrasp)
     try:
         run_study(options)
     except KeyboardInterrupt:

@@ -1,4 +1,6 @@
-"""The study's stages in order: collect -> table1 -> train -> table2 -> figures -> report.
+"""The study's stages in order: collect -> table1 -> train -> table2 -> figures -> report; with
+regrasping on (issue 32), collect -> regrasp_collect -> table1 -> train -> regrasp_train -> table2
+-> figures -> report.
 
 Each stage is a stages.Stage whose inputs include the fingerprints of the stages it reads, so a
 changed collection makes every later stage stale (an error until --redo), and an interrupted
@@ -31,6 +33,7 @@ from drake_grasp.scenario import Scenario, load_scenario, resolved_scenario_hash
 from drake_grasp.selection.runner import EvaluationPlan
 from drake_grasp.selection.table2 import run_table2
 from drake_grasp.sensor_models import DEFAULT_GELSIGHT_SENSOR, gelsight_sensor_version
+from drake_grasp.variants import REGRASP_NETWORKS
 from studies.reproduction.figures import write_figures
 from studies.reproduction.report import duration, write_report
 from studies.reproduction.scales import StudyScale, power_summary, resolve_object_ids
@@ -40,12 +43,16 @@ from training.cache import build_cache
 from training.config import load_config
 from training.dataset import valid_trials
 from training.launch import TrainLauncher, run_jobs
+from training.regrasp import train_regrasp
 from training.remote import train_on_ray
 from training.scorer import CHECKPOINTS
 from training.table1 import run_table1
 from training.train import CHECKPOINT, METRICS
 
 STAGES = ("collect", "table1", "train", "table2", "figures")
+# With regrasping on (issue 32): the regrasp trials after the collection, the regrasp models after
+# the retraining, and Table 2 with the regrasp policy's rows.
+REGRASP_STAGES = ("collect", "regrasp_collect", "table1", "train", "regrasp_train", "table2", "figures")
 RETRAINED = ("vision", "tactile_vision")  # the paper's Table 2 models, retrained on every object
 
 # Rates measured on this project's 2-core CPU machine, for the estimate printed at the start; a
@@ -78,6 +85,14 @@ RETRAIN_FACTOR = 1.1
 BASELINE_S_PER_TRIAL = 2.8
 SELECTION_S_PER_ATTEMPT = 2.2
 EXPECTED_ATTEMPTS = 14.6
+# The regrasp stages (issue 32), measured on the small scale's first 640 trials, 2026-12-25
+# (docs/decisions.md, "Regrasping measured on the small scale"): a regrasp trial took 7.1 CPU-s
+# (the plain trials of the same index 4.5); the three regrasp models with their shared trunk cache
+# 30 s wall for 640 trials; Table 2's six regrasp rows 6.8-9.6 worker-s per trial, 7.8 on average
+# (3.2-4.2 closures per trial at 1.8-2.4 s each).
+REGRASP_COLLECT_S_PER_TRIAL = 7.1
+REGRASP_TRAIN_S_PER_TRIAL = 0.047
+REGRASP_S_PER_TRIAL = 7.8
 
 
 @dc.dataclass
@@ -95,9 +110,13 @@ class StudyOptions:
     # The GelSight sensor both fingers carry, in collection and in Table 2: "hand-set" (the default
     # optics) or a named or calibrated one (drake_grasp/sensor_models.py GELSIGHT_SENSORS).
     gelsight_sensor: str = DEFAULT_GELSIGHT_SENSOR
+    regrasp: bool | None = None  # regrasp trials, models and Table 2 rows (issue 32); None: the scale's
 
     def __post_init__(self):
         gelsight_sensor_version(self.gelsight_sensor)  # an unknown name or a bad file fails here, before any work
+
+    def regrasp_on(self) -> bool:
+        return self.scale.regrasp if self.regrasp is None else self.regrasp
 
     def scenario_yaml(self) -> str:
         """The scenario the study simulates, as text: "" (the defaults) unless another sensor.
@@ -117,8 +136,9 @@ def training_config(options: StudyOptions):
     return load_config(spec, tuple(options.scale.train_overrides) + tuple(options.train_overrides))
 
 
-def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bool) -> dict:
-    """Seconds per stage on a machine like this one (None where no rate was measured)."""
+def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bool, regrasp: bool = False) -> dict:
+    """Seconds per stage on a machine like this one (None where no rate was measured); with
+    `regrasp`, the regrasp stages too and Table 2's regrasp rows."""
     workers = max(1, min(workers, os.cpu_count() or 1))
     rate = None if cuda else TRAIN_S_PER_TRIAL_NETWORK.get(config_name)
     splits = load_config(config_name).evaluate.splits
@@ -126,7 +146,7 @@ def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bo
     heldout = len(resolve_object_ids(scale.heldout))
     trials2 = heldout * scale.trials_per_object
     attempts = min(EXPECTED_ATTEMPTS, scale.max_attempts)
-    return {
+    seconds = {
         "collect": (scale.trials * COLLECT_S_PER_TRIAL
                     + -(-scale.trials // scale.shard_size) * COLLECT_S_PER_SHARD) / workers,
         "table1": None if rate is None else rate * scale.trials * train_fraction * len(scale.networks) * splits,
@@ -137,6 +157,12 @@ def estimate_seconds(scale: StudyScale, config_name: str, workers: int, cuda: bo
                              * len(PROBABILITY_RULES)) / workers,
         "figures": 60.0,
     }
+    if regrasp:
+        seconds["regrasp_collect"] = scale.trials * REGRASP_COLLECT_S_PER_TRIAL / workers
+        seconds["regrasp_train"] = None if rate is None else REGRASP_TRAIN_S_PER_TRIAL * scale.trials
+        seconds["table2"] += (trials2 * REGRASP_S_PER_TRIAL * len(REGRASP_NETWORKS) * len(PROBABILITY_RULES)
+                              / workers)
+    return seconds
 
 
 def say(text: str) -> None:
@@ -172,47 +198,56 @@ def _run_study(options: StudyOptions, log) -> dict:
                                    "networks": list(scale.networks), **world})
     train = Stage(out, "train", {"collect": collect.fingerprint, "config": config.to_dict(),
                                  "models": list(RETRAINED), **world})
+    regrasp = options.regrasp_on()
+    if regrasp:  # the regrasp trials pair with the collection's: its inputs, regrasping on
+        regrasp_collect = Stage(out, "regrasp_collect", {**collect.inputs, "regrasp": True})
+        regrasp_train = Stage(out, "regrasp_train", {"collect": collect.fingerprint,
+                                                     "regrasp_collect": regrasp_collect.fingerprint,
+                                                     "config": config.to_dict(), "models": list(REGRASP_NETWORKS)})
+        regrasp_inputs = {"regrasp_train": regrasp_train.fingerprint, "regrasps": scale.regrasps}
+    else:
+        regrasp_inputs = {}  # a study without regrasping keeps the inputs of studies run before
     table2 = Stage(out, "table2", {"train": train.fingerprint, "objects": list(heldout),
                                    "trials_per_object": scale.trials_per_object, "max_attempts": scale.max_attempts,
-                                   "threshold": scale.threshold, "seed": scale.seed})
+                                   "threshold": scale.threshold, "seed": scale.seed, **regrasp_inputs})
     figures = Stage(out, "figures", {"collect": collect.fingerprint, "table1": table1.fingerprint,
                                      "table2": table2.fingerprint})
-    stages = [collect, table1, train, table2, figures]
+    names = REGRASP_STAGES if regrasp else STAGES
+    stages = ([collect, regrasp_collect, table1, train, regrasp_train, table2, figures] if regrasp
+              else [collect, table1, train, table2, figures])
     if options.redo:
-        if options.redo not in STAGES:
-            raise ValueError(f"--redo must be one of {', '.join(STAGES)}, got {options.redo!r}")
-        for stage in stages[STAGES.index(options.redo):]:
+        if options.redo not in names:
+            raise ValueError(f"--redo must be one of {', '.join(names)}, got {options.redo!r}")
+        for stage in stages[names.index(options.redo):]:
             log(f"stage {stage.name}: discarded (--redo {options.redo})")
             stage.discard()
     for stage in stages:  # fail before any work if a stage holds results from other inputs
         stage.check_fresh()
 
-    estimate = estimate_seconds(scale, config.name, options.workers, cuda)
+    estimate = estimate_seconds(scale, config.name, options.workers, cuda, regrasp)
     power = power_summary(scale.name, len(heldout) * scale.trials_per_object)
     log(f"study {scale.name} -> {out}: {scale.summary}. {power}")
     log(f"simulation on {options.backend.describe()}; training "
         + (f"through torchrun, {options.train_launcher.nproc_per_node} processes per network"
            if options.train_launcher.name == "torchrun" else "in this process"))
     log("estimated time on a 2-core machine like the one it was measured on: "
-        + ", ".join(f"{name} {duration(estimate[name], unknown='no measured rate')}"
+        + ", ".join(f"{stage.name} {duration(estimate[stage.name], unknown='no measured rate')}"
                     + ("" if stage.status() != "done" else " (done)")
-                    for name, stage in zip(STAGES, stages)))
+                    for stage in stages))
     started = time.perf_counter()
     data = collect.folder
-
-    def banner(k, stage):
-        log(f"[{k}/{len(stages)}] {stage.name} ({stage.status()})")
-
-    banner(1, collect)
-    collect.run(lambda folder: _collect(folder, scale, train_objects, options), log)
-    banner(2, table1)
-    table1.run(lambda folder: _table1(folder, data, config, scale, options), log)
-    banner(3, train)
-    train.run(lambda folder: _retrain(folder, data, config, options), log)
-    banner(4, table2)
-    table2.run(lambda folder: _table2(folder, train.folder, heldout, scale, options), log)
-    banner(5, figures)
-    figures.run(lambda folder: _figures(folder, data, table1.folder, table2.folder, options), log)
+    work = {"collect": lambda folder: _collect(folder, scale, train_objects, options),
+            "table1": lambda folder: _table1(folder, data, config, scale, options),
+            "train": lambda folder: _retrain(folder, data, config, options),
+            "table2": lambda folder: _table2(folder, train.folder, heldout, scale, options,
+                                             regrasp_train.folder if regrasp else None),
+            "figures": lambda folder: _figures(folder, data, table1.folder, table2.folder, options)}
+    if regrasp:
+        work["regrasp_collect"] = lambda folder: _collect(folder, scale, train_objects, options, regrasp=True)
+        work["regrasp_train"] = lambda folder: _train_regrasp(folder, data, regrasp_collect.folder, config)
+    for k, stage in enumerate(stages):
+        log(f"[{k + 1}/{len(stages)}] {stage.name} ({stage.status()})")
+        stage.run(work[stage.name], log)
 
     context = {"scale": dc.asdict(scale), "config": config.to_dict(), "workers": options.workers,
                "command": study_command(options), "written": time.strftime("%Y-%m-%d %H:%M"),
@@ -236,6 +271,8 @@ def study_command(options: StudyOptions) -> str:
         words.append(f"--train-launcher torchrun --nproc-per-node {options.train_launcher.nproc_per_node}")
     if options.gelsight_sensor != DEFAULT_GELSIGHT_SENSOR:
         words.append(f"--gelsight-sensor {options.gelsight_sensor}")
+    if options.regrasp is not None and options.regrasp != options.scale.regrasp:
+        words.append("--regrasp" if options.regrasp else "--no-regrasp")
     return " ".join(words + [f"--workers {options.workers}"])
 
 
@@ -264,9 +301,9 @@ def machine_facts(cuda: bool) -> dict:
 
 # ---- the stages' work ---------------------------------------------------------------------
 
-def _collect(folder: Path, scale: StudyScale, objects: tuple, options: StudyOptions) -> dict:
+def _collect(folder: Path, scale: StudyScale, objects: tuple, options: StudyOptions, regrasp: bool = False) -> dict:
     plan = CollectionPlan(object_ids=objects, trials=scale.trials, seed=scale.seed, shard_size=scale.shard_size,
-                          scenario_yaml=options.scenario_yaml())
+                          scenario_yaml=options.scenario_yaml(), regrasp=regrasp)
     collect(folder, plan, workers=options.workers, progress=options.progress, backend=options.backend)
     info = dataset_info(folder)
     return {key: info[key] for key in ("trials", "valid", "success_rate", "invalid_reasons", "gel_replacements")}
@@ -323,14 +360,28 @@ def _trials_given(metrics: dict) -> int:
     return metrics.get("train_trials", 0) + metrics.get("calibration", {}).get("trials", 0)
 
 
-def _table2(folder: Path, models: Path, heldout: tuple, scale: StudyScale, options: StudyOptions) -> dict:
+def _train_regrasp(folder: Path, data: Path, regrasp_data: Path, config) -> dict:
+    """The regrasp models (touch, vision, both: as the 2018 paper compared) on every paired trial."""
+    summary = {}
+    for variant in REGRASP_NETWORKS:
+        metrics = train_regrasp(plain_dir=data, regrasp_dir=regrasp_data, variant=variant, out_dir=folder / variant,
+                                config=config, trunk_cache_dir=folder / "trunk_cache")
+        summary[variant] = {key: metrics[key] for key in ("paired_trials", "train_accuracy", "held_out",
+                                                          "train_seconds")}
+    return summary
+
+
+def _table2(folder: Path, models: Path, heldout: tuple, scale: StudyScale, options: StudyOptions,
+            regrasp_models: Path | None = None) -> dict:
     plan = EvaluationPlan(object_ids=heldout, trials_per_object=scale.trials_per_object, seed=scale.seed,
                           scenario_yaml=options.scenario_yaml())
+    regrasp = [str(regrasp_models / variant) for variant in REGRASP_NETWORKS] if regrasp_models else []
     # Both probability rules (issue 28): whether a model that never lifts is the model or its calibration.
     result = run_table2([str(models / variant) for variant in RETRAINED], plan, folder, loader=CHECKPOINTS,
                         probabilities=PROBABILITY_RULES, threshold=scale.threshold,
                         max_attempts=scale.max_attempts, device=options.device, workers=options.workers,
-                        progress=options.progress, backend=options.backend)
+                        progress=options.progress, backend=options.backend, regrasp_models=regrasp,
+                        regrasps=scale.regrasps)
     return {row["scheme"]: {"total_success": row["total_success"], "mean_attempts": row["mean_attempts"]}
             for row in result["rows"]}
 

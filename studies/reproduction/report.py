@@ -165,6 +165,42 @@ def both_rules_sentences(table2: dict, statistics: dict) -> list:
     return lines
 
 
+def regrasp_section(table2: dict, statistics: dict) -> list:
+    """The regrasp table (issue 32): each regrasp model's policy on Table 2's held-out placements,
+    its success and closures per trial, and, trial by trial, against the paper's random-search
+    tactile + vision scheme and data collection under the same probability rule. Empty when
+    Table 2 ran no regrasp policy."""
+    rows = [r for r in table2["rows"] if r.get("policy") == "regrasp"]
+    if not rows:
+        return []
+    select = {(_variant(r), _rule(r)): r for r in table2["rows"]
+              if r.get("policy", "select") == "select" and r["proposer"] == "random"}
+    lines = ["## Regrasping: the regrasp policy on the held-out objects", "",
+             f"Each regrasp model rates the grasp at Tb and, below the threshold, the adjustments of it in the "
+             f"gripper frame, closes again on the one it rates best and lifts after at most "
+             f"{rows[0].get('regrasps')} regrasps (`drake_grasp/selection/regrasp_policy.py`); its first grasp is the "
+             f"random search's, so every row is paired trial by trial with Table 2's (both / only this / only the "
+             f"other / neither; the difference with its paired standard error; McNemar's exact p).", "",
+             "| Regrasp policy | success (Wilson 95%) | closures per trial | against touch + vision, random search "
+             "| against data collection |", "|---|---|---|---|---|"]
+    for row in rows:
+        mine = statistics["schemes"][row["scheme"]]
+        cells = []
+        for other in (select.get(("tactile_vision", _rule(row))), select.get(("baseline", "calibrated"))):
+            pair = other and _pair(statistics, row["scheme"], other["scheme"])
+            cells.append(f"{pair['both']} / {pair['only_a']} / {pair['only_b']} / {pair['neither']}; "
+                         f"{100 * pair['difference']:+.0f} +- {100 * pair['difference_se']:.0f} points, "
+                         f"{_p(pair['mcnemar_p'])}" if pair else "-")
+        lines.append(f"| {row['label']}{'' if _rule(row) == 'calibrated' else ', plain sigmoid'} | "
+                     f"{_pct(mine['success_rate'], 0)}% ({100 * mine['wilson_95'][0]:.0f}-"
+                     f"{100 * mine['wilson_95'][1]:.0f}%) | {mine['mean_closures']:.1f} | {cells[0]} | {cells[1]} |")
+    n = statistics["schemes"][rows[0]["scheme"]]["trials"]
+    detectable = detectable_difference(n)
+    lines += ["", f"{n} paired trials per comparison detect a difference of {100 * detectable:.0f} points or more "
+              f"with 80% power." if detectable is not None else f"{n} paired trials detect no difference.", ""]
+    return lines
+
+
 def _variant(row: dict) -> str:
     """baseline, or the network's variant (a table2 scheme folder is variant[+proposer][-k])."""
     return row["scheme"].partition("+")[0].partition("-")[0]
@@ -472,7 +508,7 @@ def write_report(out, context: dict) -> Path:
     if table1:
         lines += table1_section(table1)
     if table2:
-        lines += table2_section(table2, statistics)
+        lines += table2_section(table2, statistics) + regrasp_section(table2, statistics)
     lines += ["## Figures", "",
               "GelSight images of different training objects at Tb, and their change from Ta (the paper's Figure 2):",
               "", "![GelSight images](figures/gelsight_objects.png)", "",

@@ -7,6 +7,7 @@ and grasped each of 12 held-out objects 10 times with at most ~50 closures per t
 
 import dataclasses as dc
 
+from drake_grasp.selection.regrasp_policy import DEFAULT_REGRASPS
 from drake_grasp.stats import ALPHA, POWER, detectable_difference, pairs_needed
 from training.config import FRONT_CROP_CPU
 from training.variants import VARIANTS
@@ -31,6 +32,11 @@ class StudyScale:
     heldout: str = "heldout"  # Table 2 on: heldout | comma-separated ids
     seed: int = 0  # the dataset's and the evaluation's seed
     networks: tuple = tuple(VARIANTS)  # Table 1 rows that are trained networks: every one of the registry
+    # Regrasping (issue 32): regrasp trials paired with the collection's, the regrasp models, and
+    # their policy in Table 2 with at most `regrasps` regrasps (`drake-grasp study --regrasp` turns
+    # it on at any scale).
+    regrasp: bool = False
+    regrasps: int = DEFAULT_REGRASPS
     summary: str = ""
 
     def __post_init__(self):
@@ -56,7 +62,9 @@ SCALES = {
     # every model under both probability rules, the measured rates (pipeline.py) gave about 92
     # minutes on 2 cores, and the whole study took 96 on a clean clone on 2026-12-25 (its
     # collection sharing the cores with other work; docs/reproducibility.md, "Timings"): no
-    # Table 2 size meets issue 15's 45 minutes (tests/test_study.py marks it).
+    # Table 2 size meets issue 15's 45 minutes (tests/test_study.py marks it). Regrasping (issue 32)
+    # is off here: at the measured rates (pipeline.py) its 848 regrasp trials, three models and six
+    # Table 2 rows would add about 65 minutes on 2 cores (50 of them collecting); `--regrasp` runs it.
     "small": StudyScale(
         name="small", trials=848, shard_size=4, train_config="cpu", trials_per_object=3, max_attempts=25,
         summary=f"848 grasps (8 per training object), cpu training preset (frozen ImageNet EfficientNet-Lite0 "
@@ -69,6 +77,7 @@ SCALES = {
     # most 50 closures (the paper's longest trial took 45).
     "paper": StudyScale(
         name="paper", trials=9269, shard_size=16, train_config="gpu", trials_per_object=10, max_attempts=50,
+        regrasp=True,
         summary="9,269 grasps on the 106 training objects, the paper's training procedure (gpu preset), "
                 "Table 2 with 10 trials per held-out object and at most 50 closures"),
     # The whole pipeline in a few minutes, for tests and for checking an installation: 6 training
