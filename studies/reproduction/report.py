@@ -181,8 +181,8 @@ def regrasp_section(table2: dict, statistics: dict) -> list:
              f"{rows[0].get('regrasps')} regrasps (`drake_grasp/selection/regrasp_policy.py`); its first grasp is the "
              f"random search's, so every row is paired trial by trial with Table 2's (both / only this / only the "
              f"other / neither; the difference with its paired standard error; McNemar's exact p).", "",
-             "| Regrasp policy | success (Wilson 95%) | closures per trial | against touch + vision, random search "
-             "| against data collection |", "|---|---|---|---|---|"]
+             "| Regrasp policy | success (Wilson 95%) | closures per trial | against touch + vision, random search, "
+             "the same probability rule | against data collection |", "|---|---|---|---|---|"]
     for row in rows:
         mine = statistics["schemes"][row["scheme"]]
         cells = []
@@ -191,7 +191,7 @@ def regrasp_section(table2: dict, statistics: dict) -> list:
             cells.append(f"{pair['both']} / {pair['only_a']} / {pair['only_b']} / {pair['neither']}; "
                          f"{100 * pair['difference']:+.0f} +- {100 * pair['difference_se']:.0f} points, "
                          f"{_p(pair['mcnemar_p'])}" if pair else "-")
-        lines.append(f"| {row['label']}{'' if _rule(row) == 'calibrated' else ', plain sigmoid'} | "
+        lines.append(f"| {row['label']} | "
                      f"{_pct(mine['success_rate'], 0)}% ({100 * mine['wilson_95'][0]:.0f}-"
                      f"{100 * mine['wilson_95'][1]:.0f}%) | {mine['mean_closures']:.1f} | {cells[0]} | {cells[1]} |")
     n = statistics["schemes"][rows[0]["scheme"]]["trials"]
