@@ -355,8 +355,10 @@ def test_a_model_scheme_gets_its_scorer_from_an_injected_loader_that_pickles(tin
     assert copy == scheme and isinstance(copy.loader, CheckpointLoader)
     assert copy.variant() == "tactile_vision" and copy.name() == "tactile_vision+cem"
     assert set(scheme.to_dict()) == {"model", "proposer", "threshold", "max_attempts", "device", "reobserve",
-                                     "probability"}
+                                     "probability", "policy", "regrasps"}
     assert scheme.identity()["model"] != str(run)  # the checkpoint's hash, not its path
+    # The paper's selection is identified as before the regrasp policy existed (issue 32).
+    assert set(scheme.identity()) == {"model", "proposer", "threshold", "max_attempts", "reobserve"}
 
 
 def test_the_paper_rule_thresholds_the_plain_sigmoid(tiny_tactile_vision_run):
