@@ -28,6 +28,21 @@ def fast_scenario_yaml(fast_scenario_file) -> str:
     return fast_scenario_file.read_text()
 
 
+@pytest.fixture
+def rigid_fast_scenario(fast_scenario_yaml):
+    """The fast scenario holding a rigid training object that fits the gripper (a fresh Scenario
+    per test: tests may change it)."""
+    import dataclasses as dc
+
+    from drake_grasp.objects import catalog
+    from drake_grasp.scenario import load_scenario
+
+    scenario = load_scenario(data=fast_scenario_yaml)
+    rigid = next(info.id for info in catalog() if info.split == "train" and not info.compliant and info.fits_gripper)
+    scenario.object = dc.replace(scenario.object, catalog_id=rigid, file="")
+    return scenario
+
+
 @pytest.fixture(scope="session")
 def tiny_tactile_vision_run(tmp_path_factory):
     """(data, run): a tactile + vision network trained for one epoch on synthetic data of the fast

@@ -2,15 +2,12 @@
 grasp is the random search's, each rejected closure is followed by the adjustment the classifier
 advises (the best its action-conditioned model rates), at most K regrasps, then a lift."""
 
-import dataclasses as dc
 
 import numpy as np
 import pytest
 
 from drake_grasp.adjustments import AdjustmentRange, apply_adjustment
-from drake_grasp.objects import catalog
 from drake_grasp.plans import Proposal
-from drake_grasp.scenario import load_scenario
 from drake_grasp.selection.proposers import theta_bounds
 from drake_grasp.selection.regrasp_policy import PLAN_TRIES, RegraspPolicy, adjusted_grasp, regrasp_judge
 from drake_grasp.selection.runner import Scheme
@@ -38,15 +35,8 @@ class LeaningScorer:
         return 0.5 + 0.4 * np.tanh(np.asarray(adjustments)[:, 1] / 0.005)
 
 
-def _scenario(fast_scenario_yaml):
-    scenario = load_scenario(data=fast_scenario_yaml)
-    rigid = next(info.id for info in catalog() if info.split == "train" and not info.compliant and info.fits_gripper)
-    scenario.object = dc.replace(scenario.object, catalog_id=rigid, file="")
-    return scenario
-
-
-def test_the_policy_closes_on_the_advised_adjustments_and_lifts_after_k_regrasps(fast_scenario_yaml):
-    scenario = _scenario(fast_scenario_yaml)
+def test_the_policy_closes_on_the_advised_adjustments_and_lifts_after_k_regrasps(rigid_fast_scenario):
+    scenario = rigid_fast_scenario
     scorer = LeaningScorer(now=0.2)  # never reaches the threshold: every regrasp is used
     world = EvaluationWorld(scenario, scorer=scorer, threshold=0.9, regrasps=2, scheme_name="regrasp_tactile+regrasp")
     spec = EvalTrialSpec(scenario.object.catalog_id, trial=1, seed=4)
@@ -66,20 +56,20 @@ def test_the_policy_closes_on_the_advised_adjustments_and_lifts_after_k_regrasps
     assert outcome.scores == [0.2, 0.2, 0.2] and scorer.rated > 0
 
 
-def test_the_policy_lifts_the_first_grasp_it_rates_at_the_threshold(fast_scenario_yaml):
-    scenario = _scenario(fast_scenario_yaml)
+def test_the_policy_lifts_the_first_grasp_it_rates_at_the_threshold(rigid_fast_scenario):
+    scenario = rigid_fast_scenario
     world = EvaluationWorld(scenario, scorer=LeaningScorer(now=0.95), threshold=0.9, regrasps=3)
     outcome = world.run(EvalTrialSpec(scenario.object.catalog_id, trial=0, seed=4))
     assert outcome.attempts == 1 and outcome.status == "lifted" and outcome.advice == [None]
     assert "advice" not in outcome.to_dict()  # written as the paper's schemes' trials are
 
 
-def test_the_policy_needs_an_action_conditioned_model(fast_scenario_yaml):
+def test_the_policy_needs_an_action_conditioned_model(rigid_fast_scenario):
     scorer = LeaningScorer(now=0.5)
     plain = type("Plain", (), {"variant": "tactile", "modalities": ("gelsight_left",),
                                "score": lambda self, ta, tb, pose=None: 0.5})()
     with pytest.raises(ValueError, match="action-conditioned"):
-        EvaluationWorld(_scenario(fast_scenario_yaml), scorer=plain, regrasps=2)
+        EvaluationWorld(rigid_fast_scenario, scorer=plain, regrasps=2)
     assert scorer.rates_adjustments
 
 

@@ -12,21 +12,13 @@ from drake_grasp.collection.planner import CylinderGraspPlanner
 from drake_grasp.collection.regrasp import REGRASP_JUDGE, RegraspDraw
 from drake_grasp.collection.trial import TrialSpec
 from drake_grasp.controllers import Mode
-from drake_grasp.objects import catalog
 from drake_grasp.plans import Judge
-from drake_grasp.scenario import depth_camera, load_scenario
+from drake_grasp.scenario import depth_camera
 from drake_grasp.world import GraspWorld
 
 
-def _scenario(fast_scenario_yaml):
-    scenario = load_scenario(data=fast_scenario_yaml)
-    rigid = next(info.id for info in catalog() if info.split == "train" and not info.compliant and info.fits_gripper)
-    scenario.object = dc.replace(scenario.object, catalog_id=rigid, file="")
-    return scenario
-
-
-def test_a_regrasp_trial_releases_the_collection_grasp_and_lifts_it_adjusted(fast_scenario_yaml):
-    scenario = _scenario(fast_scenario_yaml)
+def test_a_regrasp_trial_releases_the_collection_grasp_and_lifts_it_adjusted(rigid_fast_scenario):
+    scenario = rigid_fast_scenario
     planner = CylinderGraspPlanner(depth_camera_config=depth_camera(scenario), lift_m=scenario.procedure.lift_m,
                                    hold_s=scenario.procedure.hold_s)
     world = GraspWorld(scenario, source=RegraspDraw(planner), judge=REGRASP_JUDGE)
@@ -53,13 +45,14 @@ def test_a_scripted_judge_reads_no_probability_and_lifts_a_closure_it_can_reach(
         Judge(max_attempts=2, lift_at=2)
 
 
-def test_a_regrasp_collection_stores_the_adjustment_and_pairs_with_the_plain_one(tmp_path, fast_scenario_yaml):
+def test_a_regrasp_collection_stores_the_adjustment_and_pairs_with_the_plain_one(tmp_path, fast_scenario_yaml,
+                                                                                 rigid_fast_scenario):
     """Two regrasp trials round-trip through the dataset: the adjustment is a column, the first
     grasp is the plain collection's trial by trial, and a plain run cannot resume the folder."""
     from drake_grasp.collection.runner import CollectionPlan, collect
     from drake_grasp.dataset import Dataset
 
-    object_id = _scenario(fast_scenario_yaml).object.catalog_id
+    object_id = rigid_fast_scenario.object.catalog_id
     plain = CollectionPlan(object_ids=(object_id,), trials=2, seed=7, shard_size=2, scenario_yaml=fast_scenario_yaml)
     regrasp = dc.replace(plain, regrasp=True)
     collect(tmp_path / "plain", plain, progress=False)
