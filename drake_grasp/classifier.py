@@ -14,8 +14,8 @@ modality to its array ("rgb" (H, W, 3) uint8, "depth" (H, W) float32 m, "gelsigh
 "gelsight_right" (H, W, 3) uint8) and `pose` is the grasp frame at Tb, [x, y, z, qw, qx, qy, qz]
 (None unless the model reads it). training.scorer.ModelScorer is the trained network's.
 
-An action-conditioned scorer (a regrasp model, issue 32: it also has `rate_adjustments(ta, tb,
-pose, adjustments) -> probabilities`) gives the probability of the grasp unchanged on
+An action-conditioned scorer (a regrasp model, issue 32: it also has `adjustment_rater(ta, tb,
+pose) -> rate(adjustments) -> probabilities`, the images' features computed once) gives the probability of the grasp unchanged on
 `success_probability` and, on `regrasp_advice`, the adjustment it rates best and that rating:
 a cross-entropy search over adjustments in the gripper frame (drake_grasp/adjustments.py) with
 no change excluded, from a fixed stream, so the advice is a function of the images alone. The
@@ -142,9 +142,9 @@ class GraspOutcomeClassifier(LeafSystem):
     def _calc_advice(self, context, output: BasicVector):
         ta, tb, pose = self._observation(context, "regrasp_advice")
         start = time.perf_counter()
-        adjustment, probability = cross_entropy_search(
-            lambda candidates: self._scorer.rate_adjustments(ta, tb, pose, candidates),
-            np.random.default_rng(ADVICE_SEED), self._span, self._search, keep_current=False)
+        adjustment, probability = cross_entropy_search(  # the images' features once, the head per batch
+            self._scorer.adjustment_rater(ta, tb, pose), np.random.default_rng(ADVICE_SEED), self._span,
+            self._search, keep_current=False)
         self.seconds += time.perf_counter() - start
         output.SetFromVector(np.r_[probability, adjustment])
 

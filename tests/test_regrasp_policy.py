@@ -30,9 +30,12 @@ class LeaningScorer:
         assert set(tb) == {"gelsight_left"} and set(ta) == {"gelsight_left"}  # the images at Ta and Tb
         return self.now
 
-    def rate_adjustments(self, ta, tb, pose, adjustments):
-        self.rated += len(adjustments)
-        return 0.5 + 0.4 * np.tanh(np.asarray(adjustments)[:, 1] / 0.005)
+    def adjustment_rater(self, ta, tb, pose):
+        def rate(adjustments):
+            self.rated += len(adjustments)
+            return 0.5 + 0.4 * np.tanh(np.asarray(adjustments)[:, 1] / 0.005)
+
+        return rate
 
 
 def test_the_policy_closes_on_the_advised_adjustments_and_lifts_after_k_regrasps(rigid_fast_scenario):

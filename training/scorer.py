@@ -131,24 +131,35 @@ class ModelScorer:
 
     def rate_adjustments(self, ta: dict, tb: dict, pose, adjustments) -> np.ndarray:
         """(n,) success probabilities of the grasp closed at Tb changed by each of `adjustments`
-        (n, 5) in its gripper frame (drake_grasp/adjustments.py): the trunks see the images once,
-        the head every adjustment."""
+        (n, 5) in its gripper frame (drake_grasp/adjustments.py)."""
+        return self.adjustment_rater(ta, tb, pose)(adjustments)
+
+    def adjustment_rater(self, ta: dict, tb: dict, pose):
+        """rate(adjustments (n, 5)) -> (n,) probabilities, as rate_adjustments, with the trunks and
+        readers run on the images once here: a search that rates several batches at one Tb
+        (the classifier's advice) runs only the head for each."""
         if not self.rates_adjustments:
             raise ValueError(f"{self.variant} does not read an adjustment: it cannot rate regrasps")
         start = time.perf_counter()
-        adjustments = torch.as_tensor(np.asarray(adjustments, np.float32), device=self.device)
         with torch.no_grad(), autocast(self.device, self.config.train.amp):
             batch = self.inputs(ta, tb, pose)
-            features = self.model.image_features(self.model.trunk_maps(batch))  # once: they do not depend on it
-            n = len(adjustments)
-            features = [value.expand(n, *value.shape[1:]) for value in features]
-            rest = {key: value.expand(n, *value.shape[1:]) for key, value in batch.items()}
-            rest[self.adjustment] = adjustments
-            logits = self.model.fuse(features, rest)  # (n,)
-        rated = probabilities(logits.float().cpu().numpy(), self.temperature)
+            features = self.model.image_features(self.model.trunk_maps(batch))  # they do not depend on it
         self.seconds += time.perf_counter() - start
-        self.calls += 1
-        return np.asarray(rated, float)
+
+        def rate(adjustments) -> np.ndarray:
+            start = time.perf_counter()
+            adjustments = torch.as_tensor(np.asarray(adjustments, np.float32), device=self.device)
+            n = len(adjustments)
+            with torch.no_grad(), autocast(self.device, self.config.train.amp):
+                rest = {key: value.expand(n, *value.shape[1:]) for key, value in batch.items()}
+                rest[self.adjustment] = adjustments
+                logits = self.model.fuse([value.expand(n, *value.shape[1:]) for value in features], rest)  # (n,)
+            rated = probabilities(logits.float().cpu().numpy(), self.temperature)
+            self.seconds += time.perf_counter() - start
+            self.calls += 1
+            return np.asarray(rated, float)
+
+        return rate
 
 
 def require_simulator_sensors(meta: dict, path, *, allow_mixed: bool = False,
