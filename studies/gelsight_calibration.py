@@ -12,7 +12,8 @@ the ball on the real no-contact frame through the project's layer and renderer, 
 press's centre and depth fitted for that sensor (the same freedom for both), and in one run:
   - RMSE (DN) of the difference image (frame - no-contact frame) against the real one, all
     pixels within 2.5 ball radii of the centre, all channels;
-  - the edge rise of studies/edge_rise.py (10-90% of the |difference| profile, mm);
+  - the edge rise of studies/edge_rise.py (10-90% of the |difference| profile, mm), its crossings
+    interpolated between rings (presses.edge_rise_mm's `interpolate`);
   - the clipped share: contact pixels (within the contact radius) at 255 in some channel;
   - the order of the R, G, B maxima around the imprint (calibration.colour_order);
   - the far field: spatial std (DN) of the difference beyond 3 ball radii (the calibrated
@@ -37,6 +38,7 @@ from drake_grasp.gelsight.optics import OpticsConfig
 from drake_grasp.gelsight.presses import edge_rise_mm, load_presses, radial_profile
 from drake_grasp.gelsight.sensor_file import load_sensor
 from drake_grasp.gelsight.views import DIFFERENCE_GAIN
+from studies import gelsight_heldout as heldout
 
 FIGURE_PRESSES = 3  # rows of the figure: the first held-out presses
 NOISE_SEED = 20  # the calibrated sensor's noise draws for the far-field figure (any fixed seed)
@@ -70,13 +72,14 @@ def press_measures(diff, centre, contact_radius_px, ball_radius_m, mm_per_px, re
     y, x = np.mgrid[0:h, 0:w]
     contact = np.hypot(x + 0.5 - centre[0], y + 0.5 - centre[1]) < contact_radius_px
     clipped = float((rendered[contact] >= 254.5).any(axis=1).mean()) if rendered is not None else float("nan")
-    return {"edge_rise_mm": edge_rise_mm(r, profile, far_mm), "clipped_share": clipped,
+    return {"edge_rise_mm": edge_rise_mm(r, profile, far_mm, interpolate=True), "clipped_share": clipped,
             "profile": (r, profile)}
 
 
-def compare(presses, sensors: dict, *, ball_radius_m, mm_per_px, hold_out_every=5) -> dict:
-    """Every measure of the module docstring for the real presses and each sensor {name: optics}."""
-    _, test = cal.split_presses(len(presses.images), hold_out_every)
+def compare(presses, sensors: dict, *, ball_radius_m, mm_per_px, hold_out_every=5, held_out=None) -> dict:
+    """Every measure of the module docstring for the real presses and each sensor {name: optics},
+    on the presses held out (every hold_out_every-th, or the indices held_out)."""
+    test = cal.split_presses(len(presses.images), hold_out_every)[1] if held_out is None else sorted(held_out)
     if not test:
         raise ValueError("no held-out presses: use --hold-out-every of 2 or more")
     real_centres = cal.start_centres(presses)
@@ -180,30 +183,89 @@ def write_figure(path: Path, results: dict, profiles: dict, images: dict, mm_per
     plt.close(fig)
 
 
+def parameter_lines(optics, jacobian_errors: dict, jackknife: dict | None) -> list:
+    """Each fitted field: its value, the Jacobian's standard error and the folds' jackknife one."""
+    lines = ["| fitted field | value | SE (Jacobian, a lower bound; nan: on a bound) | SE (leave-presses-out jackknife) |",
+             "|---|---|---|---|"]
+    for name, value in cal.field_values(optics).items():
+        spread = f"{jackknife[name]:.4g}" if jackknife else "-"
+        lines.append(f"| {name} | {value:.4g} | {jacobian_errors.get(name, float('nan')):.2g} | {spread} |")
+    return lines
+
+
+def fold_lines(folds: list) -> list:
+    lines = ["| fold | held out | chosen start | cost | evaluations | stopped on |", "|---|---|---|---|---|---|"]
+    lines += [f"| {k} | {f['held_out']} | {f['start']} | {f['cost']:.6g} | {f['evaluations']} | "
+              f"{'tolerance' if f['converged'] else 'the evaluation cap'} |" for k, f in enumerate(folds)]
+    return lines
+
+
+def _fitted_sensor(args, presses, out: Path):
+    """(optics, calibration or None): the --sensor file, or the calibration fitted here and written
+    to out/sensor.yaml."""
+    if args.sensor:
+        return load_sensor(args.sensor), None
+    from drake_grasp.gelsight.sensor_file import write_sensor
+
+    fitted = cal.calibrate(presses, ball_radius_m=args.ball_radius, mm_per_px=args.mm_per_px,
+                           hold_out_every=args.hold_out_every, restarts=args.restarts, progress=print)
+    write_sensor(out / "sensor.yaml", fitted.optics, ["GelSight sensor fitted by studies/gelsight_calibration.py",
+                                                      *fitted.summary_lines()])
+    return fitted.optics, fitted
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--presses", required=True, help="the real presses (an .npz or a folder of images)")
     parser.add_argument("--background", help="the no-contact frame, when the presses do not carry it")
-    parser.add_argument("--sensor", required=True, help="the calibrated sensor file (drake-grasp gelsight calibrate)")
+    parser.add_argument("--sensor", help="a calibrated sensor file (drake-grasp gelsight calibrate); default: "
+                                         "fit one here, written to <out>/sensor.yaml")
     parser.add_argument("--ball-radius", type=float, default=0.002, help="metres (default 0.002)")
     parser.add_argument("--mm-per-px", type=float, default=0.1245, help="the images' scale (default 0.1245)")
     parser.add_argument("--hold-out-every", type=int, default=5, help="as given to the calibration (default 5)")
+    parser.add_argument("--folds", type=int, default=5,
+                        help="leave-presses-out cross-validation groups (default 5; 0: none)")
+    parser.add_argument("--restarts", type=int, default=3, help="starts of each fit (default 3)")
     parser.add_argument("--out", required=True, help="folder for calibration.md, .json and .png")
     args = parser.parse_args(argv)
     presses = load_presses(args.presses, args.background)
-    sensors = {"calibrated": load_sensor(args.sensor), "hand-set": OpticsConfig()}
+    out = Path(args.out)
+    optics, fitted = _fitted_sensor(args, presses, out)
+    sensors = {heldout.SENSOR: optics, heldout.BASELINE: OpticsConfig()}
     results, profiles, images = compare(presses, sensors, ball_radius_m=args.ball_radius, mm_per_px=args.mm_per_px,
                                         hold_out_every=args.hold_out_every)
-    out = Path(args.out)
-    lines = [f"Sensor `{args.sensor}` against the hand-set optics on {Path(args.presses).name}, measured by "
-             f"`python studies/gelsight_calibration.py` (its docstring defines each column).", "",
-             *table_lines(results)]
+    source = f"`{args.sensor}`" if args.sensor else "fitted in this run (`sensor.yaml`)"
+    lines = [f"Sensor {source} against the hand-set optics on {Path(args.presses).name}, measured by "
+             f"`python studies/gelsight_calibration.py` (its docstring defines each column; "
+             f"studies/gelsight_heldout.py each rule).", "", *table_lines(results), "",
+             *heldout.verdict_lines(heldout.verdicts(results), f"Held-out rules on presses {results['held_out']}:")]
+    results["verdicts"] = heldout.verdicts(results)
+    if fitted is not None:
+        lines += ["", "The fit from each start:", "", *fitted.convergence_lines()]
+    jackknife = None
+    if args.folds:
+        cv = heldout.cross_validate(presses, compare, folds=args.folds, ball_radius_m=args.ball_radius,
+                                    mm_per_px=args.mm_per_px, restarts=args.restarts, baseline=OpticsConfig())
+        jackknife = cv["jackknife"]
+        rows = heldout.verdicts(cv["pooled"])
+        results["cross_validation"] = {"folds": cv["folds"], "verdicts": rows, "jackknife": jackknife}
+        lines += ["", *heldout.verdict_lines(rows, f"Leave-presses-out cross-validation ({args.folds} folds, every "
+                                                   f"press held out once, {len(cv['pooled']['held_out'])} presses):"),
+                  "", *fold_lines(cv["folds"])]
+    if fitted is not None:
+        lines += ["", "Fitted optics and their uncertainty:", "",
+                  *parameter_lines(optics, fitted.chosen.standard_errors, jackknife)]
     storage.write_text(out / "calibration.md", "\n".join(lines) + "\n")
-    storage.write_text(out / "calibration.json", json.dumps(results, indent=2) + "\n")
+    storage.write_text(out / "calibration.json", json.dumps(results, indent=2, default=_plain) + "\n")
     write_figure(out / "calibration.png", results, profiles, images, args.mm_per_px)
     print("\n".join(lines))
     print(f"wrote {out}/calibration.md, .json, .png")
     return 0
+
+
+def _plain(value):
+    """JSON for numpy scalars (the verdicts' flags)."""
+    return value.item() if hasattr(value, "item") else str(value)
 
 
 if __name__ == "__main__":

@@ -23,3 +23,12 @@ def test_a_disc_image_has_an_edge_of_about_one_pixel_and_blurring_widens_it():
     # A disc edge blurred by a Gaussian of sigma 0.5 mm falls as Phi((R - r) / sigma): 90% to 10%
     # over 2 x 1.2816 sigma = 1.28 mm.
     assert 1.2 < blurred < 1.37
+
+
+def test_interpolated_crossings_measure_a_ramp_finer_than_its_rings():
+    """On rings 0.25 mm apart a ramp of 1.6 mm (10-90%) reads 1.5 mm from the rings alone and
+    1.6 mm when the crossings are interpolated between them."""
+    r = np.arange(0, 10, 0.25) + 0.125
+    profile = np.clip((3.0 - r) / 2.0, 0, 1) * 100 + 5
+    assert abs(edge_rise_mm(r, profile, far_from_mm=5.0) - 1.5) < 1e-9
+    assert abs(edge_rise_mm(r, profile, far_from_mm=5.0, interpolate=True) - 1.6) < 1e-9

@@ -9,7 +9,9 @@ import pytest
 
 from drake_grasp import cli, sensor_models
 from drake_grasp.gelsight import sensor_file
+from drake_grasp.gelsight import photometry
 from drake_grasp.gelsight.calibration import calibrate
+from drake_grasp.gelsight.calibration_fit import PressSet, field_values, near_saturation, restart_starts
 from drake_grasp.gelsight.calibration_model import BallPressModel, nominal_identity
 from drake_grasp.gelsight.optics import OpticsConfig
 from drake_grasp.gelsight.presses import load_presses
@@ -21,11 +23,13 @@ MM_PER_PX = 0.3125
 BALL_M = 0.002
 # Known optics, far from the hand-set ones the fit starts from: the LEDs in the mirror order
 # (R, G, B counter-clockwise on screen, like the real sensor), each at its own elevation, a
-# compressive camera response, wide spreading and strong shadows.
+# compressive camera response with a soft shoulder, wide spreading with a wider skirt and strong
+# shadows.
 TRUE = dataclasses.replace(
     OpticsConfig(), led_azimuths_deg=[10.0, 250.0, 130.0], led_elevations_deg=[12.0, 16.0, 20.0],
-    response_exponent=0.7, response_white_dn=330.0, surface_blur_m=4e-4, shadow_strength=0.5,
-    shadow_softness_m=2e-4, vignetting=0.2, noise_sigma_dn=0.0)
+    response_exponent=0.7, response_white_dn=330.0, response_shoulder=0.08, surface_blur_m=4e-4,
+    surface_tail_share=0.3, surface_tail_m=1.5e-3, shadow_strength=0.5, shadow_softness_m=2e-4, vignetting=0.2,
+    noise_sigma_dn=0.0)
 # (x, y) pixels and depth (m) of each press; press 4 is held out (hold_out_every=5).
 PRESSES = [(20.0, 18.0, 8e-4), (42.0, 20.0, 1.1e-3), (24.0, 31.0, 6e-4), (40.0, 30.0, 1.3e-3),
            (31.0, 24.0, 9e-4), (33.0, 16.0, 1.0e-3)]
@@ -48,11 +52,15 @@ def synthetic_presses(tmp_path, optics=TRUE, name="presses.npz"):
 
 def test_presses_rendered_with_known_optics_are_fitted_back(tmp_path):
     presses = load_presses(synthetic_presses(tmp_path))
-    result = calibrate(presses, ball_radius_m=BALL_M, mm_per_px=MM_PER_PX, hold_out_every=5, max_nfev=40,
+    result = calibrate(presses, ball_radius_m=BALL_M, mm_per_px=MM_PER_PX, hold_out_every=5, restarts=1,
                        fit_downsample=1, progress=lambda message: None)
     fitted = result.optics
     assert result.test_indices == [4]
     assert "counter-clockwise" in result.arrangement
+    # It stopped on its tolerance, not on the cap, and each iteration lowered the cost.
+    assert result.chosen.converged and result.chosen.evaluations < 400
+    costs = [cost for _, cost in result.chosen.trace]
+    assert len(costs) >= 3 and all(b <= a for a, b in zip(costs, costs[1:])) and costs[-1] < 0.01 * costs[0]
     # Stated tolerances: the image is reproduced within the 8-bit rounding's order (fitted and
     # held-out presses alike), the geometry within a tenth of a pixel's order, and the optics
     # within a few degrees / a few per cent (some of them trade against each other a little).
@@ -65,6 +73,78 @@ def test_presses_rendered_with_known_optics_are_fitted_back(tmp_path):
     assert abs(fitted.response_exponent - TRUE.response_exponent) < 0.1
     assert abs(fitted.surface_blur_m - TRUE.surface_blur_m) < 1.5e-4
     assert abs(fitted.shadow_strength - TRUE.shadow_strength) < 0.25
+    assert abs(fitted.surface_tail_share - TRUE.surface_tail_share) < 0.1
+    assert abs(fitted.surface_tail_m - TRUE.surface_tail_m) < 4e-4
+    assert abs(fitted.response_shoulder - TRUE.response_shoulder) < 0.04
+    # Every fitted field has a standard error from the Jacobian at the optimum (nan on a bound).
+    errors = result.chosen.standard_errors
+    assert set(errors) == set(field_values(fitted))
+    assert all(e > 0 for name, e in errors.items() if not np.isnan(e)) and errors["response_exponent"] < 0.05
+
+
+def test_restarts_keep_the_lowest_cost_and_say_where_each_stopped(tmp_path):
+    presses = load_presses(synthetic_presses(tmp_path))
+    result = calibrate(presses, ball_radius_m=BALL_M, mm_per_px=MM_PER_PX, hold_out_every=5, restarts=3,
+                       max_nfev=4, fit_downsample=1, progress=lambda message: None)
+    assert [fit.start for fit in sorted(result.fits, key=lambda f: f.start)] == sorted(
+        name for name, _ in restart_starts(OpticsConfig()))
+    assert [fit.cost for fit in result.fits] == sorted(fit.cost for fit in result.fits)
+    assert field_values(result.optics) == field_values(result.chosen.optics)
+    # Four evaluations cannot meet the tolerance: every fit says it stopped at the cap.
+    assert not any(fit.converged for fit in result.fits)
+    assert "the evaluation cap" in "\n".join(result.convergence_lines())
+
+
+def test_the_camera_shoulder_rolls_off_to_255_and_inverts_and_zero_is_the_hard_clip():
+    linear = np.linspace(0.0, 1500.0, 301, dtype=np.float32)
+    hard = photometry.camera_response(linear, 0.8, 330.0)
+    assert np.array_equal(hard, (255.0 * np.clip(linear / np.float32(330.0), 0, 1) ** np.float32(0.8)).astype(np.float32))
+    soft = photometry.camera_response(linear, 0.8, 330.0, shoulder=0.1)
+    assert np.all(np.diff(soft) >= 0) and np.all(np.diff(soft[soft < 250]) > 0)
+    assert np.all(soft <= hard + 1e-3) and soft[-1] > 254.0
+    assert np.allclose(soft[:20], hard[:20], atol=1e-3)  # dark pixels: the power law alone
+    assert np.max(np.abs(photometry.camera_response(linear, 0.8, 330.0, shoulder=0.002) - hard)) < 1.0
+    unsaturated = soft < photometry.SATURATED_DN
+    back = photometry.inverse_response(soft[unsaturated], 0.8, 330.0, shoulder=0.1)
+    assert np.allclose(back, linear[unsaturated], rtol=1e-3, atol=0.05)
+
+
+def test_the_skirt_spreads_a_share_of_the_surface_wider_and_keeps_its_volume():
+    surface = np.zeros((128, 128), np.float32)  # the skirt's std is 10 px: 6 of them to each border
+    surface[60:68, 60:68] = 1e-3
+    pixel = (1e-4, 1e-4)
+    near = photometry.blur_surface(surface, 2e-4, pixel)
+    assert np.array_equal(photometry.blur_surface(surface, 2e-4, pixel, 0.0, 1e-3), near)
+    mixed = photometry.blur_surface(surface, 2e-4, pixel, 0.4, 1e-3)
+    assert np.isclose(mixed.sum(), surface.sum(), rtol=1e-4)
+    assert mixed[64, 64] < near[64, 64] and mixed[64, 82] > near[64, 82]
+
+
+def test_the_clipped_share_term_is_zero_when_the_model_is_the_real_sensor(tmp_path):
+    """The joint fit's clipped-share residuals vanish at the true optics and geometry and grow
+    when the camera saturates earlier."""
+    presses = load_presses(synthetic_presses(tmp_path, optics=dataclasses.replace(TRUE, response_white_dn=200.0)))
+    model = BallPressModel(SHAPE, MM_PER_PX, BALL_M)
+    centres = np.array([(x, y) for x, y, _ in PRESSES])
+    zero = np.zeros((len(PRESSES), 3))
+    data = PressSet.build(model, presses, range(len(PRESSES)), centres, zero)
+    radii = np.sqrt(2 * BALL_M * np.array([d for *_, d in PRESSES])) * 1e3 / MM_PER_PX
+    clipping = data.with_clipping(presses.images, centres, radii)
+    assert clipping.clipped_shares.max() > 0.05  # the presses do saturate somewhere
+    geometry = [(x, y, d) for x, y, d in PRESSES]
+    sizes = clipping.residual_sizes()
+
+    def clip_terms(optics):
+        r = clipping.residuals(model.renderer(optics), geometry)
+        starts = np.cumsum([0] + sizes)
+        return np.array([r[s + 3 * (n // 4) : s + n].mean() for s, n in zip(starts, sizes)])
+
+    truth = dataclasses.replace(TRUE, response_white_dn=200.0)
+    assert np.abs(clip_terms(truth)).max() < 2.0  # the 8-bit rounding of the synthetic presses
+    assert np.all(clip_terms(dataclasses.replace(truth, response_white_dn=150.0)) >= 0)
+    assert clip_terms(dataclasses.replace(truth, response_white_dn=150.0)).mean() > 3.0
+    assert near_saturation(np.array([[255, 0, 0], [254, 254, 254], [253, 10, 10], [100, 100, 100]])).tolist() == \
+        [1.0, 0.5, 0.0, 0.0]
 
 
 def test_calibrated_render_is_the_camera_model_quantised_and_the_hand_set_path_is_untouched():

@@ -30,9 +30,13 @@ def register(subparsers) -> None:
     parser.add_argument("--background", help="the no-contact frame (an image or .npy; overrides the file's f0)")
     parser.add_argument("--hold-out-every", type=int, default=5,
                         help="hold out presses k-1, 2k-1, ... of the fit to test it (default 5; 1: fit all)")
-    parser.add_argument("--max-evaluations", type=int, default=40,
-                        help="the joint fit's limit on cost evaluations (scipy's max_nfev, each with a "
-                             "finite-difference Jacobian of the model; default 40)")
+    parser.add_argument("--max-evaluations", type=int, default=400,
+                        help="a cap on each joint fit's cost evaluations (scipy's max_nfev, each with a "
+                             "finite-difference Jacobian of the model; default 400); the fit stops on its "
+                             "tolerance first, and says so")
+    parser.add_argument("--restarts", type=int, default=3,
+                        help="starts of the joint fit (calibration_fit.restart_starts; default 3): the "
+                             "lowest cost is kept")
     parser.add_argument("--out", required=True, help="the sensor file to write (YAML)")
 
 
@@ -43,6 +47,9 @@ def run_calibrate(args) -> int:
 
     if args.hold_out_every < 1:
         raise ValueError(f"--hold-out-every must be at least 1, got {args.hold_out_every}")
+    if args.restarts < 1 or args.max_evaluations < 1:
+        raise ValueError(f"--restarts and --max-evaluations must be at least 1, got {args.restarts} and "
+                         f"{args.max_evaluations}")
     presses = load_presses(args.presses, args.background)
     started = time.time()
 
@@ -50,28 +57,18 @@ def run_calibrate(args) -> int:
         print(f"[{time.time() - started:6.0f} s] {message}", file=sys.stderr, flush=True)
 
     result = calibrate(presses, ball_radius_m=args.ball_radius, mm_per_px=args.mm_per_px,
-                       hold_out_every=args.hold_out_every, max_nfev=args.max_evaluations, progress=progress)
-    for line in result.table_lines(presses.names):
+                       hold_out_every=args.hold_out_every, max_nfev=args.max_evaluations, restarts=args.restarts,
+                       progress=progress)
+    for line in result.table_lines(presses.names) + [""] + result.convergence_lines():
         print(line)
     header = [
         "GelSight sensor fitted by `drake-grasp gelsight calibrate` (drake_grasp/gelsight/calibration.py)",
         f"on {time.strftime('%Y-%m-%d')}: {len(presses.images)} presses in {Path(args.presses).name}, ball radius "
         f"{args.ball_radius} m, {args.mm_per_px} mm/px,",
         f"fitted on {len(result.fit_indices)}, held out {result.test_indices}; LED start: {result.arrangement}.",
-        *_summary(result),
+        *result.summary_lines(),
     ]
     path = write_sensor(args.out, result.optics, header)
-    print("\n".join(_summary(result)))
+    print("\n".join(result.summary_lines()))
     print(f"wrote {path}")
     return 0
-
-
-def _summary(result) -> list:
-    import numpy as np
-
-    fit = result.rmse_dn[result.fit_indices]
-    held = result.rmse_dn[result.test_indices] if result.test_indices else np.array([np.nan])
-    return [f"RMSE of the fit: {np.mean(fit):.2f} DN on the fitted presses, {np.mean(held):.2f} DN held out; "
-            f"background {result.background_rmse_dn:.2f} DN;",
-            f"noise: read {result.noise['read_sigma_dn']:.2f} DN, frame offsets {result.noise['offset_sigma_dn']:.2f} "
-            f"DN, field {result.noise['field_sigma_dn']:.2f} DN over {result.noise['field_length_m'] * 1e3:.2f} mm."]

@@ -38,11 +38,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_grasp.gelsight.calibration_fit import (
+    FIT_TOLERANCE,
     PressSet,
     calibration_start,
+    field_values,
     fit_background,
     fit_geometry,
     fit_jointly,
+    restart_starts,
 )
 from drake_grasp.gelsight.calibration_measure import (
     FAR_FROM_BALLS,
@@ -63,7 +66,8 @@ from drake_grasp.gelsight.presses import Presses
 # studies/gelsight_calibration.py reaches them all through this module).
 __all__ = [
     "FAR_FROM_BALLS", "FIT_RADIUS_BALLS", "BallPressModel", "Calibration", "PressSet", "calibrate",
-    "channel_azimuths_deg", "colour_order", "downsample", "fit_geometry", "frame_offsets", "split_presses",
+    "channel_azimuths_deg", "colour_order", "downsample", "field_values", "fit_geometry", "frame_offsets",
+    "split_presses",
     "start_centres", "start_depth_m",
 ]
 
@@ -79,6 +83,35 @@ class Calibration:
     background_rmse_dn: float
     noise: dict
     offsets_dn: np.ndarray  # (N, 3)
+    fits: list = dataclasses.field(default_factory=list)  # calibration_fit.JointFit per start, the chosen first
+
+    @property
+    def chosen(self):
+        """The joint fit whose optics these are (the lowest cost of the starts)."""
+        return self.fits[0]
+
+    def summary_lines(self) -> list:
+        """What a fitted sensor's file header and the command say of the fit: residuals, noise, convergence."""
+        fit = self.rmse_dn[self.fit_indices]
+        held = self.rmse_dn[self.test_indices] if self.test_indices else np.array([np.nan])
+        return [f"RMSE of the fit: {np.mean(fit):.2f} DN on the fitted presses, {np.mean(held):.2f} DN held out; "
+                f"background {self.background_rmse_dn:.2f} DN;",
+                f"noise: read {self.noise['read_sigma_dn']:.2f} DN, frame offsets {self.noise['offset_sigma_dn']:.2f} "
+                f"DN, field {self.noise['field_sigma_dn']:.2f} DN over {self.noise['field_length_m'] * 1e3:.2f} mm;",
+                f"joint fit from {len(self.fits)} starts, kept '{self.chosen.start}' (cost {self.chosen.cost:.6g}, "
+                f"{self.chosen.evaluations} evaluations, "
+                f"{'stopped on its tolerance' if self.chosen.converged else 'stopped at the evaluation cap'})."]
+
+    def convergence_lines(self) -> list:
+        """What each start's fit ended on, the chosen first, and its trace."""
+        lines = ["| start | cost | evaluations | iterations | stopped on |", "|---|---|---|---|---|"]
+        for fit in self.fits:
+            lines.append(f"| {fit.start} | {fit.cost:.6g} | {fit.evaluations} | {len(fit.trace)} "
+                         f"| {'tolerance' if fit.converged else 'the evaluation cap'}: {fit.message} |")
+        lines.append("")
+        lines.append(f"Trace of the chosen fit ({self.chosen.start}), cost after each iteration: "
+                     + ", ".join(f"{cost:.6g}" for _, cost in self.chosen.trace))
+        return lines
 
     def table_lines(self, names) -> list:
         lines = ["| press | name | role | centre x, y px | depth mm | RMSE DN |", "|---|---|---|---|---|---|"]
@@ -99,20 +132,25 @@ def split_presses(count: int, hold_out_every: int):
 
 
 def calibrate(presses: Presses, *, ball_radius_m: float, mm_per_px: float, hold_out_every: int = 5,
-              base: OpticsConfig | None = None, max_nfev: int = 40, fit_downsample: int = 2,
-              progress=print) -> Calibration:
+              held_out=None, base: OpticsConfig | None = None, max_nfev: int = 400, restarts: int = 3,
+              tolerance: float = FIT_TOLERANCE, fit_downsample: int = 2, progress=print) -> Calibration:
     """Fit the optics (module docstring). The optics and every press's geometry are fitted on the
     presses averaged over fit_downsample x fit_downsample pixels (the fitted quantities are in
     metres and degrees, free of the pixel size; a 4 mm ball's imprint still spans 17 px at 2);
-    the background, the noise and the residuals are measured at full resolution."""
+    the background, the noise and the residuals are measured at full resolution. The joint fit
+    runs from the first `restarts` of calibration_fit.restart_starts and keeps the lowest cost;
+    each stops on `tolerance` or, failing that, at max_nfev evaluations (Calibration.fits says
+    which). held_out: the presses to hold out (indices), instead of every hold_out_every-th."""
     base = base if base is not None else OpticsConfig()
     check_ball_fits(presses, ball_radius_m, mm_per_px)
-    fit, test = split_presses(len(presses.images), hold_out_every)
+    fit, test = split_presses(len(presses.images), hold_out_every) if held_out is None \
+        else _explicit_split(len(presses.images), held_out)
     coarse = _coarse_start(presses, fit_downsample, ball_radius_m, mm_per_px)
     offsets = frame_offsets(presses, start_centres(presses), FAR_FROM_BALLS * ball_radius_m / (mm_per_px * 1e-3))
     arrangement, optics = _measured_led_start(presses, fit, base, ball_radius_m, mm_per_px)
     progress(f"fitting {len(fit)} presses at {coarse.mm_per_px:.4g} mm/px; LED start: {arrangement}")
-    optics, geometry = _fit_presses(coarse, offsets, optics, fit, test, max_nfev, progress)
+    fits, geometry = _fit_presses(coarse, offsets, optics, fit, test, max_nfev, restarts, tolerance, progress)
+    optics = fits[0].optics
 
     optics, background_rmse = fit_background(coarse.model, optics, coarse.presses.background)
     model = BallPressModel(presses.background.shape[:2], mm_per_px, ball_radius_m)
@@ -121,7 +159,14 @@ def calibrate(presses: Presses, *, ball_radius_m: float, mm_per_px: float, hold_
     rmse = rmse_dn(everything, optics, geometry)
     noise = press_noise(model, presses, optics, geometry, offsets, fit)
     optics = _with_noise(optics, noise, base)
-    return Calibration(optics, arrangement, geometry, rmse, fit, test, background_rmse, noise, offsets)
+    return Calibration(optics, arrangement, geometry, rmse, fit, test, background_rmse, noise, offsets, fits)
+
+
+def _explicit_split(count: int, held_out):
+    test = sorted({int(i) for i in held_out})
+    if any(not 0 <= i < count for i in test) or len(test) >= count:
+        raise ValueError(f"held-out presses {test} must be distinct indices of the {count} presses, leaving some to fit")
+    return [i for i in range(count) if i not in test], test
 
 
 @dataclass
@@ -152,19 +197,39 @@ def _measured_led_start(presses: Presses, fit, base: OpticsConfig, ball_radius_m
     return arrangement, dataclasses.replace(calibration_start(base), led_azimuths_deg=[float(a) for a in azimuths])
 
 
-def _fit_presses(coarse: _CoarseStart, offsets, optics: OpticsConfig, fit, test, max_nfev: int, progress):
-    """(optics, geometry (N, 3) in full-resolution pixels and metres): the optics and the fitted
-    presses' geometry together, then each held-out press's geometry alone under those optics."""
+def _fit_presses(coarse: _CoarseStart, offsets, optics: OpticsConfig, fit, test, max_nfev: int, restarts: int,
+                 tolerance: float, progress):
+    """(joint fits, lowest cost first; geometry (N, 3) in full-resolution pixels and metres): the
+    optics and the fitted presses' geometry together from each start, then each held-out press's
+    geometry alone under the chosen optics."""
+    if restarts < 1:
+        raise ValueError(f"restarts must be at least 1, got {restarts}")
     geometry = np.zeros((len(coarse.presses.images), 3))
-    geometry[fit] = np.array([[*coarse.centres[i], coarse.depth_m] for i in fit])
+    start_geometry = np.array([[*coarse.centres[i], coarse.depth_m] for i in fit])
     data = PressSet.build(coarse.model, coarse.presses, fit, coarse.centres, offsets)
-    optics, geometry[fit], cost = fit_jointly(data, optics, geometry[fit], max_nfev=max_nfev, progress=progress)
-    progress(f"joint fit: cost {cost:.4g}")
+    data = data.with_clipping(coarse.presses.images[fit], coarse.centres[fit], _contact_radii_px(coarse)[fit])
+    fits = []
+    for name, start in restart_starts(optics)[:restarts]:
+        fits.append(fit_jointly(data, start, start_geometry, max_nfev=max_nfev, progress=progress, start=name,
+                                tolerance=tolerance))
+        progress(f"joint fit from {name}: cost {fits[-1].cost:.6g} after {fits[-1].evaluations} evaluations, "
+                 f"{'converged' if fits[-1].converged else 'stopped at the evaluation cap'}")
+    fits.sort(key=lambda f: f.cost)
+    geometry[fit] = fits[0].geometry
     if test:
         held = PressSet.build(coarse.model, coarse.presses, test, coarse.centres, offsets)
-        geometry[test] = fit_geometry(held, optics, coarse.centres[test], [coarse.depth_m] * len(test))
+        geometry[test] = fit_geometry(held, fits[0].optics, coarse.centres[test], [coarse.depth_m] * len(test))
     geometry[:, :2] *= coarse.factor  # centres are measured from the image's corner: they scale with the pixel
-    return optics, geometry
+    return fits, geometry
+
+
+def _contact_radii_px(coarse: _CoarseStart) -> np.ndarray:
+    """(N,) each averaged press's contact radius, pixels: the annotated one, or that of the start depth."""
+    if coarse.presses.radii_px is not None:
+        return np.asarray(coarse.presses.radii_px, float)
+    radius = coarse.model.ball_radius_m
+    a = np.sqrt(max(2 * radius * coarse.depth_m - coarse.depth_m**2, 0.0)) / (coarse.mm_per_px * 1e-3)
+    return np.full(len(coarse.presses.images), a)
 
 
 def _with_noise(optics: OpticsConfig, noise: dict, base: OpticsConfig) -> OpticsConfig:

@@ -70,7 +70,8 @@ class BallPressModel:
         inside box (row0, row1, col0, col1; default the whole frame)."""
         o = renderer.optics
         r0, r1, c0, c1 = (0, self.shape[0], 0, self.shape[1]) if box is None else box
-        linear = photometry.inverse_response(background_rgb[r0:r1, c0:c1], o.response_exponent, o.response_white_dn)
+        linear = photometry.inverse_response(background_rgb[r0:r1, c0:c1], o.response_exponent, o.response_white_dn,
+                                             o.response_shoulder)
         surface = self.surface(centre_px, depth_m)[r0:r1, c0:c1]
         return renderer.camera_dn(surface, linear, (r0, r1, c0, c1))
 

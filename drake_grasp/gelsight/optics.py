@@ -63,11 +63,20 @@ class OpticsConfig:
     # each off, so the hand-set optics above render exactly as they always have ---
     # Per-LED elevations (degrees, one per LED), overriding led_elevation_deg; empty: all share it.
     led_elevations_deg: list[float] = field(default_factory=list)
-    # Camera response: out = 255 (linear / response_white_dn) ** response_exponent, clipped at 255.
+    # Camera response: out = 255 (linear / response_white_dn) ** response_exponent, clipped at 255
+    # (or rolled off below it: response_shoulder; photometry.camera_response).
     response_exponent: float = 1.0  # below 1 the camera compresses brightening, stretches darkening (dimensionless)
     response_white_dn: float = 255.0  # linear level that saturates the camera (DN)
+    response_shoulder: float = 0.0  # softness of the saturation (dimensionless; 0: a hard clip at 255)
     # Gaussian std of the spreading the fit adds to the bonded layer's (metres; 0: the layer's alone).
     surface_blur_m: float = 0.0
+    # A second, wider spreading that takes this share of the surface (dimensionless, 0-1; 0: none):
+    # the real imprint's faint skirt reaches twice the ball's radius (docs/contact-model.md).
+    surface_tail_share: float = 0.0
+    surface_tail_m: float = 2e-3  # Gaussian std of that wider spreading (metres)
+    # Gaussian std of the blur the optics add to the image itself (metres on the gel; 0: none): the
+    # light the skin sends back scatters in the elastomer and the camera is focused through it.
+    image_blur_m: float = 0.0
     shadow_strength: float = 0.0  # share of an LED's light a raised skin blocks behind it (dimensionless, 0-1)
     shadow_softness_m: float = 1e-4  # height over the light ray at which a shadow is full (metres)
     frame_offset_sigma_dn: float = 0.0  # std of one frame's uniform shift per channel (DN)
@@ -83,11 +92,16 @@ class OpticsConfig:
             raise ValueError("led_elevations_deg needs one elevation per LED (or none)")
         if not (self.response_exponent > 0 and self.response_white_dn > 0):
             raise ValueError("response_exponent and response_white_dn must be positive")
+        if not 0 <= self.surface_tail_share <= 1:
+            raise ValueError(f"surface_tail_share must be in [0, 1], got {self.surface_tail_share}")
+        if not 0 <= self.response_shoulder <= 1:
+            raise ValueError(f"response_shoulder must be in [0, 1], got {self.response_shoulder}")
 
     @property
     def hand_set_pipeline(self) -> bool:
         """True when none of the calibration's additions is switched on (renderer.py's fast path)."""
-        return (self.response_exponent == 1.0 and self.response_white_dn == 255.0 and self.surface_blur_m == 0
+        return (self.response_exponent == 1.0 and self.response_white_dn == 255.0 and self.response_shoulder == 0
+                and self.surface_blur_m == 0 and self.surface_tail_share == 0 and self.image_blur_m == 0
                 and self.shadow_strength == 0 and self.frame_offset_sigma_dn == 0
                 and self.structured_noise_sigma_dn == 0)
 

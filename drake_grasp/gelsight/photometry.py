@@ -11,22 +11,53 @@ import numpy as np
 # Shadows are traced in at most this many steps towards each LED (of a pixel, or longer for a
 # deep imprint under low LEDs): the spread surface is smooth over a few pixels.
 MAX_SHADOW_STEPS = 16
+SATURATED_DN = 254.5  # an output at or above this rounds to 255: the camera's saturated value
 
 
-def camera_response(linear_dn: np.ndarray, exponent: float, white_dn: float) -> np.ndarray:
-    """Camera output (DN, 0-255) of linear light (DN): 255 (linear / white) ** exponent, clipped."""
-    ratio = np.clip(linear_dn / np.float32(white_dn), 0.0, 1.0)
-    return (255.0 * ratio ** np.float32(exponent)).astype(np.float32)
+def camera_response(linear_dn: np.ndarray, exponent: float, white_dn: float, shoulder: float = 0.0) -> np.ndarray:
+    """Camera output (DN, 0-255) of linear light (DN). With y = (linear / white) ** exponent:
+    255 min(y, 1) (a hard clip) at shoulder 0, else 255 y / (1 + y ** (1 / shoulder)) ** shoulder,
+    a saturation that the output approaches smoothly (a camera's tone curve rolls off before its
+    full well; the larger the shoulder, the earlier the roll-off)."""
+    if shoulder <= 0:
+        ratio = np.clip(linear_dn / np.float32(white_dn), 0.0, 1.0)
+        return (255.0 * ratio ** np.float32(exponent)).astype(np.float32)
+    ratio = np.maximum(np.asarray(linear_dn, np.float32) / np.float32(white_dn), 0.0)
+    # y / (1 + y^(1/s))^s = exp(-s softplus(-ln(y) / s)): no overflow for large y or small s.
+    with np.errstate(divide="ignore"):
+        z = -np.float32(exponent) * np.log(ratio) / np.float32(shoulder)
+    return (255.0 * np.exp(-np.float32(shoulder) * np.logaddexp(np.float32(0.0), z))).astype(np.float32)
 
 
-def inverse_response(output_dn: np.ndarray, exponent: float, white_dn: float) -> np.ndarray:
-    """The linear light (DN) that camera_response maps to output_dn (below saturation)."""
-    ratio = np.clip(np.asarray(output_dn, np.float32) / 255.0, 0.0, 1.0)
-    return (np.float32(white_dn) * ratio ** np.float32(1.0 / exponent)).astype(np.float32)
+def inverse_response(output_dn: np.ndarray, exponent: float, white_dn: float, shoulder: float = 0.0) -> np.ndarray:
+    """The linear light (DN) that camera_response maps to output_dn (a saturated output, 255 at
+    shoulder 0 or at least 254.5 with a shoulder, maps to the least light that gives it)."""
+    if shoulder <= 0:
+        ratio = np.clip(np.asarray(output_dn, np.float32) / 255.0, 0.0, 1.0)
+        return (np.float32(white_dn) * ratio ** np.float32(1.0 / exponent)).astype(np.float32)
+    f = np.clip(np.asarray(output_dn, np.float32) / 255.0, 0.0, np.float32(SATURATED_DN / 255.0))
+    y = f / (1.0 - f ** np.float32(1.0 / shoulder)) ** np.float32(shoulder)
+    return (np.float32(white_dn) * y ** np.float32(1.0 / exponent)).astype(np.float32)
 
 
-def blur_surface(surface_m: np.ndarray, sigma_m: float, pixel_m) -> np.ndarray:
-    """The surface convolved with a Gaussian of std sigma_m (pixel_m: size along x, y)."""
+def blur_surface(surface_m: np.ndarray, sigma_m: float, pixel_m, tail_share: float = 0.0,
+                 tail_sigma_m: float = 0.0) -> np.ndarray:
+    """The surface convolved with a Gaussian of std sigma_m, or with the mixture
+    (1 - tail_share) G(sigma_m) + tail_share G(tail_sigma_m) (pixel_m: size along x, y)."""
+    surface_m = np.asarray(surface_m, np.float32)
+    near = _gaussian(surface_m, sigma_m, pixel_m)
+    if tail_share <= 0:
+        return near
+    return (np.float32(1.0 - tail_share) * near
+            + np.float32(tail_share) * _gaussian(surface_m, tail_sigma_m, pixel_m)).astype(np.float32)
+
+
+def blur_image(change_dn: np.ndarray, sigma_m: float, pixel_m) -> np.ndarray:
+    """The (h, w, 3) change of the image convolved with a Gaussian of std sigma_m (on the gel)."""
+    return _gaussian(change_dn, sigma_m, pixel_m)
+
+
+def _gaussian(surface_m: np.ndarray, sigma_m: float, pixel_m) -> np.ndarray:
     if sigma_m <= 0:
         return surface_m
     return cv2.GaussianBlur(surface_m, (0, 0), sigmaX=sigma_m / pixel_m[0], sigmaY=sigma_m / pixel_m[1],

@@ -130,9 +130,12 @@ def radial_profile(diff: np.ndarray, centre_xy, mm_per_px: float):
     return (np.flatnonzero(keep) + 0.5) * mm_per_px, sums[keep] / counts[keep]
 
 
-def edge_rise_mm(r_mm: np.ndarray, profile: np.ndarray, far_from_mm: float) -> float:
+def edge_rise_mm(r_mm: np.ndarray, profile: np.ndarray, far_from_mm: float, interpolate: bool = False) -> float:
     """10-90% fall of the profile's outer edge, taking the outermost crossings, after the far
-    field (the median beyond far_from_mm) is subtracted (mm); nan without a signal."""
+    field (the median beyond far_from_mm) is subtracted (mm); nan without a signal. The
+    crossings are the outermost rings at or above each level, or with `interpolate` the radius
+    where the profile falls through the level between that ring and the next (a finer measure
+    than the ring width, 0.1245 mm on the real presses: 5% of their edge rise)."""
     far = r_mm >= far_from_mm
     profile = profile - (np.median(profile[far]) if far.any() else 0.0)
     peak = float(profile[~far].max()) if (~far).any() else 0.0
@@ -142,7 +145,13 @@ def edge_rise_mm(r_mm: np.ndarray, profile: np.ndarray, far_from_mm: float) -> f
 
     def outermost(level):
         above = np.flatnonzero(inside & (profile >= level * peak))
-        return float(r_mm[above[-1]]) if len(above) else float("nan")
+        if not len(above):
+            return float("nan")
+        k = above[-1]
+        if not interpolate or k + 1 >= len(r_mm) or not inside[k + 1]:
+            return float(r_mm[k])
+        drop = profile[k] - profile[k + 1]  # > 0: ring k + 1 is inside and below the level
+        return float(r_mm[k] + (profile[k] - level * peak) / drop * (r_mm[k + 1] - r_mm[k]))
 
     return outermost(0.1) - outermost(0.9)
 

@@ -198,16 +198,18 @@ class GelSightRenderer:
         the frame that surface_m (and background_linear_dn) cover; default the whole frame."""
         o = self.optics
         box = (0, self.shape[0], 0, self.shape[1]) if box is None else box
-        surface = photometry.blur_surface(np.asarray(surface_m, np.float32), o.surface_blur_m, self.pixel_size_m)
+        surface = photometry.blur_surface(np.asarray(surface_m, np.float32), o.surface_blur_m, self.pixel_size_m,
+                                          o.surface_tail_share, o.surface_tail_m)
         shadows = photometry.shadow_factors(surface, self.identity.led_azimuths_deg, o.elevations_deg(),
                                             self.pixel_size_m, o.shadow_strength, o.shadow_softness_m)
-        change = self._shade(surface, box, shadows=shadows)
+        change = photometry.blur_image(self._shade(surface, box, shadows=shadows), o.image_blur_m, self.pixel_size_m)
         r0, r1, c0, c1 = box
         background = self._background_f[r0:r1, c0:c1] if background_linear_dn is None else background_linear_dn
         return self._respond(change + background)
 
     def _respond(self, linear_dn: np.ndarray) -> np.ndarray:
-        return photometry.camera_response(linear_dn, self.optics.response_exponent, self.optics.response_white_dn)
+        o = self.optics
+        return photometry.camera_response(linear_dn, o.response_exponent, o.response_white_dn, o.response_shoulder)
 
     def _full_surface(self, surface_m, region, far) -> np.ndarray:
         """The whole surface from the adapter's parts: the far field on cells, interpolated, under
