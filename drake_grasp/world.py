@@ -28,6 +28,7 @@ from drake_grasp.station import (
     build_station,
     gel_geometry_ids,
 )
+from drake_grasp.slip import SlipWatch
 from drake_grasp.still_hold import StillnessWatch
 
 # The label (the paper's, made physical): lifted by at least 80% of the commanded lift with both
@@ -90,6 +91,7 @@ class GraspWorld:
         # on unless end_still_hold ends it there: what a paired convergence study compares.
         self.on_still = None
         self.grasp_frame = self.station.plant.GetFrameByName("grasp_center")
+        self.slip_watch = None  # the last finish_hold's (drake_grasp/slip.py)
         builder = DiagramBuilder()
         builder.AddNamedSystem("station", self.station.diagram)
         self.machine = builder.AddNamedSystem("grasp_machine", GraspMachine(
@@ -240,9 +242,15 @@ class GraspWorld:
         """From a lifted grasp (mode LIFT) to Tc: the end of the hold, or, with the scenario's
         procedure.end_still_hold, the moment the hold is still (drake_grasp/still_hold.py)."""
         watch, reported, ended = None, False, False
+        start = self.state()
+        # Slip from the lift's start (drake_grasp/slip.py): read by the trial as the hold ends.
+        self.slip_watch = SlipWatch(self.station, self.grasp_frame, start.mode_start_s, self.context) \
+            if start.mode == Mode.LIFT else None
 
         def stop(s):
             nonlocal watch, reported, ended
+            if self.slip_watch is not None and s.mode in (Mode.LIFT, Mode.HOLD):
+                self.slip_watch.sample(self.context)
             if s.mode in TERMINAL_MODES or ended:
                 return True
             if s.mode != Mode.HOLD or reported or not (self.end_still_hold or self.on_still is not None):

@@ -72,6 +72,29 @@ def test_labels_agree_with_the_objects_final_height(one_worker):
     assert np.all((lift[label == 0] < 0.08) | (label[label == 0] == 0))
 
 
+def test_every_lifted_trial_records_its_slip_and_only_failures_fall(one_worker):
+    """The lift's slip series (drake_grasp/slip.py): a held object moves with the gels (below the
+    slip speed) and never lags past the success margin; a failed lift falls, after it slipped."""
+    from drake_grasp import slip
+
+    dataset = Dataset(one_worker)
+    valid, label = dataset.column("valid"), dataset.column("label")
+    speed, lag = dataset.column("lift/slip_speed"), dataset.column("lift/object_lag")
+    onset, fall = dataset.column("outcome/slip_onset_s"), dataset.column("outcome/fall_s")
+    assert speed.shape == lag.shape == (4, slip.SERIES_SAMPLES)
+    for i in np.flatnonzero(valid):
+        assert not np.isnan(speed[i, 0]) and np.isnan(speed[i, -1])  # from the lift's start to Tc
+        if label[i] == 1:
+            assert np.isnan(fall[i]) and np.isnan(onset[i]) and np.nanmax(speed[i]) < slip.SLIP_SPEED_M_PER_S
+        elif np.nanmax(lag[i]) > 0.01:  # a lift that left the object behind
+            assert fall[i] >= onset[i] >= 0.0
+    assert (label[valid] == 1).any()
+    from studies import slip_before_fall
+
+    summary = slip_before_fall.summarise_dataset(dataset)
+    assert summary["held"] == int((label[valid] == 1).sum()) and summary["false_alarms"]["count"] == 0
+
+
 def test_dataset_info_reports_counts(one_worker):
     info = dataset_info(one_worker)
     assert info["trials"] == 4 and info["valid"] <= 4

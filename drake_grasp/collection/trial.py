@@ -20,11 +20,12 @@ from drake_grasp.classifier import as_array
 from drake_grasp.collection.planner import CollectionDraw, CylinderGraspPlanner
 from drake_grasp.collection.regrasp import REGRASP_JUDGE, RegraspDraw
 from drake_grasp.controllers import Mode
-from drake_grasp.dataset.schema import TrialRecord
+from drake_grasp.dataset.schema import LIFT_SERIES, TrialRecord
 from drake_grasp.objects import load_object_model
 from drake_grasp.rig import collection_placement  # where the object is put back
 from drake_grasp.scenario import depth_camera, present_sensors
-from drake_grasp.world import GraspWorld
+from drake_grasp.slip import SERIES_SAMPLES
+from drake_grasp.world import LIFT_SUCCESS_FRACTION, GraspWorld
 
 TRIAL_TIMEOUT_S = 20.0  # simulated; a normal trial takes about 6 s
 
@@ -111,6 +112,17 @@ class CollectionWorld:
         X_GO_tb, X_GO_tc = X_WG_tb.inverse() @ X_WO_tb, X_WG_tc.inverse() @ X_WO_tc
         record.slip_m = float(np.linalg.norm(X_GO_tc.translation() - X_GO_tb.translation()))
         record.rotation_rad = float(X_GO_tb.rotation().inverse().multiply(X_GO_tc.rotation()).ToAngleAxis().angle())
+        self._record_slip(record)
+
+    def _record_slip(self, record: TrialRecord):
+        """The lift's slip series and its onset and fall (drake_grasp/slip.py)."""
+        watch = self.world.slip_watch
+        if watch is None:
+            return
+        speed, lag = watch.series()
+        record.lift_series = {"slip_speed": speed, "object_lag": lag}
+        record.slip_onset_s = watch.onset_s()
+        record.fall_s = watch.fall_s(self.station.scenario.procedure.lift_m, LIFT_SUCCESS_FRACTION)
 
     def _observe_tb(self, record: TrialRecord):
         """Tb's images, the grasp frame's pose and the gripper's reading."""
@@ -138,7 +150,8 @@ class CollectionWorld:
             gripper_width_tb=np.nan, gripper_force_tb=np.nan, cylinder_fit=np.full(4, np.nan),
             object_xy_true=np.full(2, np.nan), lift_height_m=np.nan, slip_m=np.nan, rotation_rad=np.nan,
             gel_generation=tuple(spec.gel_generation), images={}, timings={},
-            regrasp_adjustment=np.full(5, np.nan) if self.regrasp else None)
+            regrasp_adjustment=np.full(5, np.nan) if self.regrasp else None,
+            lift_series={name: np.full(SERIES_SAMPLES, np.nan, np.float32) for name in LIFT_SERIES})
 
     def image_shapes(self) -> dict:
         """(shape, dtype) of every stored image, for the shard writer."""

@@ -29,6 +29,13 @@ Each shard holds its trials stacked along the first axis of every dataset (n = t
     outcome/lift_height_m  (n,) float64    object rise between Tb and Tc
     outcome/slip_m         (n,) float64    object motion relative to the gripper, Tb -> Tc
     outcome/rotation_rad   (n,) float64    object rotation relative to the gripper, Tb -> Tc
+    outcome/slip_onset_s   (n,) float64    from the lift's start to sustained slip (drake_grasp/slip.py);
+                                           NaN: none, or not recorded (a dataset older than it)
+    outcome/fall_s         (n,) float64    from the lift's start to the object lagging the gripper past
+                                           the success rule's margin; NaN: never
+    lift/slip_speed        (n, 300) float32  larger pad's slip speed, m/s, every 10 ms from the lift's
+                                           start (NaN after Tc); absent where not recorded
+    lift/object_lag        (n, 300) float32  the object's lag behind the gripper's rise since then, m
     gel_generation         (n, 2) int32    left, right gel instance in use (sensor wear)
     regrasp_adjustment     (n, 5) float64  a regrasp trial's adjustment of its first grasp, in that
                                            grasp's gripper frame (drake_grasp/adjustments.py); absent
@@ -93,6 +100,9 @@ class TrialRecord:
     images: dict  # "rgb/ta" -> array, ... (missing for an invalid trial: zeros are written)
     timings: dict  # sim_s, wall_s, render_s
     regrasp_adjustment: np.ndarray | None = None  # a regrasp trial's (collection/regrasp.py); else None
+    slip_onset_s: float = float("nan")  # drake_grasp/slip.py
+    fall_s: float = float("nan")
+    lift_series: dict | None = None  # {"slip_speed": (300,), "object_lag": (300,)} float32, or None
 
 
 SCALARS = {
@@ -102,7 +112,8 @@ SCALARS = {
 VECTORS = {"theta": 5, "gripper_pose_tb": 7, "cylinder_fit": 4, "object_xy_true": 2, "regrasp_adjustment": 5}
 # Vectors a source may not have: a shard whose records all lack one stores no column for it.
 OPTIONAL_VECTORS = (modalities.POSE_KEY, "regrasp_adjustment")
-OUTCOMES = ("lift_height_m", "slip_m", "rotation_rad")
+OUTCOMES = ("lift_height_m", "slip_m", "rotation_rad", "slip_onset_s", "fall_s")
+LIFT_SERIES = ("slip_speed", "object_lag")  # under lift/, (n, slip.SERIES_SAMPLES) float32
 TIMINGS = ("sim_s", "wall_s", "render_s")
 
 
@@ -137,6 +148,7 @@ def shard_bytes(records: list, *, image_shapes: dict, attrs: dict) -> bytes:
         f.create_dataset("gel_generation", data=np.array([r.gel_generation for r in records], np.int32))
         for name in OUTCOMES:
             f.create_dataset(f"outcome/{name}", data=np.array([getattr(r, name) for r in records], float))
+        _write_lift_series(f, records)
         for name in TIMINGS:
             f.create_dataset(f"timings/{name}", data=np.array([r.timings.get(name, 0.0) for r in records], float))
         for key, (shape, dtype) in image_shapes.items():
@@ -148,6 +160,17 @@ def shard_bytes(records: list, *, image_shapes: dict, attrs: dict) -> bytes:
         return f.id.get_file_image()
     finally:
         f.close()
+
+
+def _write_lift_series(f, records: list) -> None:
+    """lift/<series> for shards whose trials recorded them (NaN rows for the invalid ones)."""
+    width = next((len(r.lift_series[name]) for r in records if r.lift_series for name in LIFT_SERIES), None)
+    if width is None:
+        return  # none recorded: absent from the shard
+    for name in LIFT_SERIES:
+        rows = [np.asarray(r.lift_series[name], np.float32) if r.lift_series else np.full(width, np.nan, np.float32)
+                for r in records]
+        f.create_dataset(f"lift/{name}", data=np.stack(rows))
 
 
 def write_shard(path: Path, records: list, *, image_shapes: dict, attrs: dict) -> str:
