@@ -16,7 +16,7 @@ TEXT_SUFFIXES = (".sdf", ".yaml", ".xml")
 # Markdown files that the commands write into their output folders: docstrings describe them,
 # they are not documents to look up (test_written_markdown_names_are_written_by_the_code checks).
 WRITTEN_MARKDOWN = {"report.md", "results.md", "table1.md", "table2.md", "learning_curves.md", "ablations.md",
-                    "calibration.md"}
+                    "calibration.md", "markers.md", "slip.md"}
 
 DOCUMENT = re.compile(r"[\w./-]*\w\.md\b")
 ISSUE = re.compile(r"\bissues?\s+#?(\d+)", re.IGNORECASE)

@@ -217,3 +217,20 @@ def test_the_drag_option_of_drake_grasp_render(tmp_path, capsys):
     assert "dragged 0.200 mm" in capsys.readouterr().out
     with pytest.raises(ValueError, match="--drag-m must be a finite"):
         render.render_probe(drag_m=float("nan"), out_dir=tmp_path)
+
+
+def test_the_drag_study_measures_what_render_draws_and_the_force_grows_with_the_drag(tmp_path):
+    """studies/gelsight_marker_drag.py computes each drag as `drake-grasp render --drag-m` does."""
+    from drake_grasp.commands.render import render_probe
+    from studies import gelsight_marker_drag as study
+
+    drags = (0.0, 1e-4, 4e-4)
+    rows = study.measure(drags, 0.005, 5e-4, size=(48, 64))
+    rendered = render_probe(probe="sphere", radius_m=0.005, depth_m=5e-4, drag_m=4e-4, size=(48, 64),
+                            out_dir=tmp_path)
+    for key in ("tangential_force_n", "marker_implied_force_n", "drake_sliding_force_n", "stick_fraction"):
+        np.testing.assert_allclose(rows[-1][key], rendered[key], rtol=1e-12, err_msg=key)
+    carried = [row["tangential_force_n"][0] for row in rows]
+    assert carried[0] == 0.0 and 0 < carried[1] < carried[2] < rows[-1]["drake_sliding_force_n"][0]
+    study.write_figure(tmp_path / "markers.png", rows)
+    assert (tmp_path / "markers.png").stat().st_size > 1000

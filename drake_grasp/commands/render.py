@@ -160,7 +160,9 @@ def render_probe(
     depth_m, frame, no_contact = _press(scene, depth_m, force_n, generation, snapshot)
     marker_figures = {}
     if drag_m is not None or markers is not None:
-        frame, no_contact, marker_figures = _drag_markers(scene, frame, no_contact, drag_m or 0.0,
+        from drake_grasp.gelsight.markers import drag_markers
+
+        frame, no_contact, marker_figures = drag_markers(scene, frame, no_contact, drag_m or 0.0,
                                                           _marker_pattern(markers, optics))
     name = f"{probe if object_model is None else object_model.object_id}_{side}"
     files = _write_pngs(Path(out_dir), name, frame, no_contact)
@@ -220,38 +222,6 @@ def _marker_pattern(markers, optics):
     from drake_grasp.gelsight.markers import MarkerPattern
 
     return markers or MarkerPattern.from_sensor_parameters(optics) or MarkerPattern()
-
-
-def _drag_markers(scene, frame, no_contact, drag_m: float, pattern):
-    """(frame with markers, no-contact image with markers at rest, figures): the pressed probe
-    dragged by drag_m along x_S. Drake gives the sliding friction (the probe sliding along the
-    drag at probe.DRAG_SPEED_M_PER_S), the gel's layer the partial slip and the markers' shift."""
-    from dataclasses import replace
-
-    from drake_grasp.gelsight import markers as mk
-    from drake_grasp.gelsight import pad
-
-    pad_spec = pad.PadSpec()
-    face = (pad_spec.face_length_m, pad_spec.face_width_m)
-    h, w = frame.pressure_pa.shape
-    layer = mk.TangentialLayer.for_pad(pad_spec, (h, w), (face[0] / w, face[1] / h))
-    drag = np.array([drag_m, 0.0])
-    force_S = scene.sliding_force_S(drag) if drag_m else np.zeros(3)
-    ratio = force_S[:2] / -force_S[2] if force_S[2] < 0 else np.zeros(2)  # friction per unit pressure
-    traction = mk.drag_traction(frame.pressure_pa, drag, ratio, layer)
-    rest = pattern.rest_positions_m(face)
-    shift = mk.marker_displacements(pattern, traction, layer, face)
-    figures = {
-        "drag_m": float(drag_m),
-        "markers": {"spacing_m": pattern.spacing_m, "dot_radius_m": pattern.dot_radius_m, "count": len(rest)},
-        "drake_sliding_force_n": [float(v) for v in force_S[:2]],
-        "tangential_force_n": [float(v) for v in traction.sum(axis=(0, 1)) * (face[0] / w) * (face[1] / h)],
-        "marker_implied_force_n": [float(v) for v in mk.implied_tangential_force(shift, pattern.spacing_m**2, layer)],
-        "stick_fraction": mk.stick_fraction(traction, frame.pressure_pa, ratio),
-        "max_marker_displacement_m": float(np.hypot(shift[:, 0], shift[:, 1]).max()),
-    }
-    marked = replace(frame, rgb=mk.draw_markers(frame.rgb, rest + shift, pattern, face))
-    return marked, mk.draw_markers(no_contact, rest, pattern, face), figures
 
 
 def _frame_figures(frame, size) -> dict:

@@ -293,3 +293,36 @@ def draw_markers(image: np.ndarray, positions_m: np.ndarray, pattern: MarkerPatt
         shaded = window.astype(float) * (1.0 - pattern.darkness * coverage)[..., None]
         window[covered] = np.clip(np.rint(shaded[covered]), 0, 255).astype(np.uint8)
     return out
+
+
+def drag_markers(scene, frame, no_contact, drag_m: float, pattern: MarkerPattern):
+    """(frame with markers, no-contact image with markers at rest, figures): the pressed probe
+    dragged by drag_m along x_S (scene: a probe.ProbeScene pressed to `frame`; no_contact: its
+    no-contact image). Drake gives the sliding friction (the probe sliding along the drag at
+    probe.DRAG_SPEED_M_PER_S), the gel's layer the partial slip and the markers' shift (what
+    `drake-grasp render --drag-m` draws)."""
+    from dataclasses import replace
+
+    from drake_grasp.gelsight import pad
+
+    pad_spec = pad.PadSpec()
+    face = (pad_spec.face_length_m, pad_spec.face_width_m)
+    h, w = frame.pressure_pa.shape
+    layer = TangentialLayer.for_pad(pad_spec, (h, w), (face[0] / w, face[1] / h))
+    drag = np.array([drag_m, 0.0])
+    force_S = scene.sliding_force_S(drag) if drag_m else np.zeros(3)
+    ratio = force_S[:2] / -force_S[2] if force_S[2] < 0 else np.zeros(2)  # friction per unit pressure
+    traction = drag_traction(frame.pressure_pa, drag, ratio, layer)
+    rest = pattern.rest_positions_m(face)
+    shift = marker_displacements(pattern, traction, layer, face)
+    figures = {
+        "drag_m": float(drag_m),
+        "markers": {"spacing_m": pattern.spacing_m, "dot_radius_m": pattern.dot_radius_m, "count": len(rest)},
+        "drake_sliding_force_n": [float(v) for v in force_S[:2]],
+        "tangential_force_n": [float(v) for v in traction.sum(axis=(0, 1)) * (face[0] / w) * (face[1] / h)],
+        "marker_implied_force_n": [float(v) for v in implied_tangential_force(shift, pattern.spacing_m**2, layer)],
+        "stick_fraction": stick_fraction(traction, frame.pressure_pa, ratio),
+        "max_marker_displacement_m": float(np.hypot(shift[:, 0], shift[:, 1]).max()),
+    }
+    marked = replace(frame, rgb=draw_markers(frame.rgb, rest + shift, pattern, face))
+    return marked, draw_markers(no_contact, rest, pattern, face), figures

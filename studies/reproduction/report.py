@@ -474,6 +474,40 @@ def gelsight_calibration_section(out: Path) -> list:
     return lines
 
 
+GELSIGHT_MARKERS_DIR = "gelsight-markers"  # studies/gelsight_marker_drag.py --out <study>/gelsight-markers
+
+
+def gelsight_markers_section(out: Path) -> list:
+    """The marker field of a drag (issue 30; beyond the paper, whose gels had no markers)."""
+    lines = ["## GelSight markers under a drag", ""]
+    folder = out / GELSIGHT_MARKERS_DIR
+    if not (folder / "markers.md").is_file():
+        return lines + [not_run(f"python studies/gelsight_marker_drag.py --out {in_study(out)}/{GELSIGHT_MARKERS_DIR}"),
+                        ""]
+    lines += [(folder / "markers.md").read_text().strip(), ""]
+    if (folder / "markers.png").is_file():
+        lines += ["A ball dragged across the gel: the markers displaced by the shear (raw image, and its change "
+                  "against the frame with the markers at rest), and the forces against the drag "
+                  "(docs/gelsight_markers.md):", "", f"![GelSight markers]({GELSIGHT_MARKERS_DIR}/markers.png)", ""]
+    return lines
+
+
+def slip_section(out: Path) -> list:
+    """How often the collection's failed lifts slipped before the fall (studies/slip_before_fall.py),
+    when its trials recorded slip."""
+    from drake_grasp.dataset import Dataset, DatasetError
+    from studies import slip_before_fall
+
+    try:
+        dataset = Dataset(out / "collect")
+    except DatasetError:
+        return []
+    lines = ["## Slip before the fall", ""]
+    if not len(dataset) or not slip_before_fall.recorded(dataset):
+        return lines + ["Not recorded: this collection predates the slip indicator (drake_grasp/slip.py).", ""]
+    return lines + slip_before_fall.lines(slip_before_fall.summarise_dataset(dataset)) + [""]
+
+
 def read_results(out: Path, context: dict) -> tuple:
     """(table1, table2, Table 2's statistics, the collection's summary) of the study in `out`:
     None for a table not written, {} for a collection not finished."""
@@ -533,10 +567,12 @@ def write_report(out, context: dict) -> Path:
                 if (out / "figures" / "reliability.png").is_file() else []),
               "Grasp success in the collected data against grip force and height:",
               "", "![force](figures/success_vs_force.png) ![height](figures/success_vs_height.png)", ""]
+    lines += slip_section(out)
     lines += sweep_section(out)
     lines += learning_curves_section(out)
     lines += ablations_section(out)
     lines += gelsight_calibration_section(out)
+    lines += gelsight_markers_section(out)
     if table1 and table2:
         lines += discussion(table1, table2, dataset, statistics)
     path = out / "report.md"
