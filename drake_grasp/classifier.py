@@ -15,11 +15,12 @@ modality to its array ("rgb" (H, W, 3) uint8, "depth" (H, W) float32 m, "gelsigh
 (None unless the model reads it). training.scorer.ModelScorer is the trained network's.
 
 An action-conditioned scorer (a regrasp model, issue 32: it also has `adjustment_rater(ta, tb,
-pose) -> rate(adjustments) -> probabilities`, the images' features computed once) gives the probability of the grasp unchanged on
-`success_probability` and, on `regrasp_advice`, the adjustment it rates best and that rating:
-a cross-entropy search over adjustments in the gripper frame (drake_grasp/adjustments.py) with
-no change excluded, from a fixed stream, so the advice is a function of the images alone. The
-grasp machine of a regrasp policy reads both at Tb (selection/regrasp_policy.py).
+pose) -> rate(adjustments) -> probabilities`, the images' features computed once) gives the
+probability of the grasp unchanged on `success_probability` and, on `regrasp_advice`, the
+adjustment it rates best and that rating: a cross-entropy search over adjustments in the
+gripper frame (drake_grasp/adjustments.py) with no change excluded, from a fixed stream, so the
+advice is a function of the images alone. The grasp machine of a regrasp policy reads both at
+Tb (selection/regrasp_policy.py).
 """
 
 import time

@@ -21,6 +21,7 @@ from drake_grasp import modalities
 from drake_grasp.classifier import GraspOutcomeClassifier
 from drake_grasp.controllers import TERMINAL_MODES, GraspMachine, GraspState, Mode
 from drake_grasp.kinect_depth import noise_system_name
+from drake_grasp.slip import SlipWatch
 from drake_grasp.station import (
     DROP_CLEARANCE_M,
     TABLE_TOP_Z,
@@ -28,7 +29,6 @@ from drake_grasp.station import (
     build_station,
     gel_geometry_ids,
 )
-from drake_grasp.slip import SlipWatch
 from drake_grasp.still_hold import StillnessWatch
 
 # The label (the paper's, made physical): lifted by at least 80% of the commanded lift with both

@@ -185,7 +185,8 @@ def write_figure(path: Path, results: dict, profiles: dict, images: dict, mm_per
 
 def parameter_lines(optics, jacobian_errors: dict, jackknife: dict | None) -> list:
     """Each fitted field: its value, the Jacobian's standard error and the folds' jackknife one."""
-    lines = ["| fitted field | value | SE (Jacobian, a lower bound; nan: on a bound) | SE (leave-presses-out jackknife) |",
+    lines = ["| fitted field | value | SE (Jacobian, a lower bound; nan: on a bound) "
+             "| SE (leave-presses-out jackknife) |",
              "|---|---|---|---|"]
     for name, value in cal.field_values(optics).items():
         spread = f"{jackknife[name]:.4g}" if jackknife else "-"

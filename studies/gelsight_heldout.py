@@ -115,8 +115,9 @@ def cross_validate(presses, compare, *, folds: int, ball_radius_m: float, mm_per
         fitted = cal.calibrate(presses, ball_radius_m=ball_radius_m, mm_per_px=mm_per_px, held_out=held,
                                restarts=restarts, progress=lambda message: None)
         fold_optics.append(fitted.optics)
-        summary.append({"held_out": held, "converged": fitted.chosen.converged, "evaluations": fitted.chosen.evaluations,
-                        "cost": fitted.chosen.cost, "start": fitted.chosen.start})
+        chosen = fitted.chosen
+        summary.append({"held_out": held, "converged": chosen.converged, "evaluations": chosen.evaluations,
+                        "cost": chosen.cost, "start": chosen.start})
         results, _, _ = compare(presses, {SENSOR: fitted.optics, BASELINE: baseline}, ball_radius_m=ball_radius_m,
                                 mm_per_px=mm_per_px, held_out=held)
         fold_results.append(results)

@@ -56,8 +56,9 @@ def table_lines(rows: list) -> list:
     lines = ["| drag, mm | traction carried, N | markers imply, N | Drake's sliding friction, N | stuck share, % "
              "| largest marker shift, mm |", "|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['drag_m'] * 1e3:.2f} | {r['tangential_force_n'][0]:.3f} | {r['marker_implied_force_n'][0]:.3f} "
-                     f"| {r['drake_sliding_force_n'][0]:.3f} | {100 * r['stick_fraction']:.0f} "
+        lines.append(f"| {r['drag_m'] * 1e3:.2f} | {r['tangential_force_n'][0]:.3f} "
+                     f"| {r['marker_implied_force_n'][0]:.3f} | {r['drake_sliding_force_n'][0]:.3f} "
+                     f"| {100 * r['stick_fraction']:.0f} "
                      f"| {r['max_marker_displacement_m'] * 1e3:.3f} |")
     return lines
 

@@ -76,7 +76,8 @@ def _share_text(entry: dict) -> str:
     if not entry["of"]:
         return "none to count"
     low, high = entry["wilson_95"]
-    return f"{entry['count']} of {entry['of']} ({100 * entry['share']:.0f}%, 95% Wilson {100 * low:.0f}-{100 * high:.0f}%)"
+    return (f"{entry['count']} of {entry['of']} ({100 * entry['share']:.0f}%, 95% Wilson "
+            f"{100 * low:.0f}-{100 * high:.0f}%)")
 
 
 def lines(summary: dict) -> list:

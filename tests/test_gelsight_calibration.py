@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from drake_grasp import cli, sensor_models
-from drake_grasp.gelsight import sensor_file
-from drake_grasp.gelsight import photometry
+from drake_grasp.gelsight import photometry, sensor_file
 from drake_grasp.gelsight.calibration import calibrate
 from drake_grasp.gelsight.calibration_fit import PressSet, field_values, near_saturation, restart_starts
 from drake_grasp.gelsight.calibration_model import BallPressModel, nominal_identity
@@ -98,7 +97,8 @@ def test_restarts_keep_the_lowest_cost_and_say_where_each_stopped(tmp_path):
 def test_the_camera_shoulder_rolls_off_to_255_and_inverts_and_zero_is_the_hard_clip():
     linear = np.linspace(0.0, 1500.0, 301, dtype=np.float32)
     hard = photometry.camera_response(linear, 0.8, 330.0)
-    assert np.array_equal(hard, (255.0 * np.clip(linear / np.float32(330.0), 0, 1) ** np.float32(0.8)).astype(np.float32))
+    expected = (255.0 * np.clip(linear / np.float32(330.0), 0, 1) ** np.float32(0.8)).astype(np.float32)
+    assert np.array_equal(hard, expected)
     soft = photometry.camera_response(linear, 0.8, 330.0, shoulder=0.1)
     assert np.all(np.diff(soft) >= 0) and np.all(np.diff(soft[soft < 250]) > 0)
     assert np.all(soft <= hard + 1e-3) and soft[-1] > 254.0

@@ -44,7 +44,7 @@ def test_only_motion_along_the_pads_faces_is_slip(station):
     along = np.cross(normal, [0.0, 0.0, 1.0] if abs(normal[2]) < 0.9 else [1.0, 0.0, 0.0])
     along /= np.linalg.norm(along)
 
-    def speed_for(v, w=np.zeros(3)):
+    def speed_for(v, w=(0.0, 0.0, 0.0)):
         plant.SetFreeBodySpatialVelocity(context=plant_context, body=station.object_body,
                                          V_JpJc=SpatialVelocity(np.asarray(w, float), np.asarray(v, float)))
         return watch.slip_speed(plant_context)

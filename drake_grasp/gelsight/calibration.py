@@ -165,7 +165,8 @@ def calibrate(presses: Presses, *, ball_radius_m: float, mm_per_px: float, hold_
 def _explicit_split(count: int, held_out):
     test = sorted({int(i) for i in held_out})
     if any(not 0 <= i < count for i in test) or len(test) >= count:
-        raise ValueError(f"held-out presses {test} must be distinct indices of the {count} presses, leaving some to fit")
+        raise ValueError(f"held-out presses {test} must be distinct indices of the {count} presses, "
+                         f"leaving some to fit")
     return [i for i in range(count) if i not in test], test
 
 
