@@ -140,7 +140,11 @@ gelsights:
       led_elevations_deg: []
       response_exponent: 1.0
       response_white_dn: 255.0
+      response_shoulder: 0.0
       surface_blur_m: 0.0
+      surface_tail_share: 0.0
+      surface_tail_m: 0.002
+      image_blur_m: 0.0
       shadow_strength: 0.0
       shadow_softness_m: 0.0001
       frame_offset_sigma_dn: 0.0
@@ -180,7 +184,11 @@ gelsights:
       led_elevations_deg: []
       response_exponent: 1.0
       response_white_dn: 255.0
+      response_shoulder: 0.0
       surface_blur_m: 0.0
+      surface_tail_share: 0.0
+      surface_tail_m: 0.002
+      image_blur_m: 0.0
       shadow_strength: 0.0
       shadow_softness_m: 0.0001
       frame_offset_sigma_dn: 0.0
