@@ -9,7 +9,11 @@ Yuan's Taxim), 49 presses of a 4 mm ball; the project does not ship it (docs/con
 out (every --hold-out-every-th, drake_grasp/gelsight/calibration.py's split_presses). Each
 sensor, the calibrated one (--sensor) and the hand-set one (OpticsConfig's defaults), renders
 the ball on the real no-contact frame through the project's layer and renderer, with each
-press's centre and depth fitted for that sensor (the same freedom for both), and in one run:
+press's centre and depth fitted for that sensor (the same freedom for both). Every per-press measure
+is taken about the same point for the real press and for each sensor's render of it: the real
+press's centre (annotated, or measured when not given) and its contact disc (the annotated radius,
+or the ball's): a radial profile about another point than the imprint's is wider, so measuring
+each image about its own fitted centre would compare two different measures. In one run:
   - RMSE (DN) of the difference image (frame - no-contact frame) against the real one, all
     pixels within 2.5 ball radii of the centre, all channels;
   - the edge rise of studies/edge_rise.py (10-90% of the |difference| profile, mm), its crossings
@@ -107,22 +111,23 @@ def compare(presses, sensors: dict, *, ball_radius_m, mm_per_px, hold_out_every=
         rng = np.random.default_rng(np.random.SeedSequence([NOISE_SEED]))
         far_sim = []
         for i in test:
-            dn, centre, depth = renders[i]
+            dn = renders[i][0]
             diff = dn - presses.background.astype(np.float32)
             near = np.hypot(x + 0.5 - real_centres[i][0], y + 0.5 - real_centres[i][1]) < cal.FIT_RADIUS_BALLS * ball_px
             rmse.append(float(np.sqrt(np.mean((diff[near] - images["real"][i][near]) ** 2))))
-            contact_px = np.sqrt(max(2 * ball_radius_m * depth - depth**2, 0.0)) / (mm_per_px * 1e-3)
-            measures.append(press_measures(diff, centre, contact_px, ball_radius_m, mm_per_px, dn))
+            # The real press's centre and contact disc for both: a profile about another point is wider.
+            measures.append(press_measures(diff, real_centres[i], radii[i], ball_radius_m, mm_per_px, dn))
             diffs[i] = diff
             noise = photometry.structured_noise(
                 rng, diff.shape, optics.noise_sigma_dn, optics.frame_offset_sigma_dn, optics.structured_noise_sigma_dn,
                 optics.structured_noise_length_m / (mm_per_px * 1e-3)) if not optics.hand_set_pipeline else 0 * diff
-            noise_free = np.hypot(x + 0.5 - centre[0], y + 0.5 - centre[1]) > cal.FAR_FROM_BALLS * ball_px
+            far_px = cal.FAR_FROM_BALLS * ball_px
+            noise_free = np.hypot(x + 0.5 - real_centres[i][0], y + 0.5 - real_centres[i][1]) > far_px
             far_sim.append(np.std((diff + noise)[noise_free], axis=0))
         rendered_stack = np.stack([renders[i][0] for i in test])
         fake = presses.subset(test)
         fake.images = np.clip(np.rint(rendered_stack), 0, 255).astype(np.uint8)
-        az = cal.channel_azimuths_deg(fake, np.array([renders[i][1] for i in test]), ball_radius_m, mm_per_px)
+        az = cal.channel_azimuths_deg(fake, real_centres[test], ball_radius_m, mm_per_px)
         results["sensors"][name] = {
             "rmse_dn": rmse, "edge_rise_mm": [m["edge_rise_mm"] for m in measures],
             "clipped_share": [m["clipped_share"] for m in measures], "depth_mm": [renders[i][2] * 1e3 for i in test],
@@ -210,8 +215,9 @@ def _fitted_sensor(args, presses, out: Path):
 
     fitted = cal.calibrate(presses, ball_radius_m=args.ball_radius, mm_per_px=args.mm_per_px,
                            hold_out_every=args.hold_out_every, restarts=args.restarts, progress=print)
-    write_sensor(out / "sensor.yaml", fitted.optics, ["GelSight sensor fitted by studies/gelsight_calibration.py",
-                                                      *fitted.summary_lines()])
+    write_sensor(out / "sensor.yaml", fitted.optics,
+                 fitted.file_header("`python studies/gelsight_calibration.py`", Path(args.presses).name,
+                                    args.ball_radius, args.mm_per_px))
     return fitted.optics, fitted
 
 

@@ -233,3 +233,28 @@ def test_the_calibrated_named_sensor_loads_at_the_scenario_image_size_and_record
     assert (optics.height_px, optics.width_px) == (48, 64) and not optics.hand_set_pipeline
     assert sensor_models.current([gel.sensor])["gelsight_optics"] == "2-calibrated-taxim-ball-4mm"
     assert GelSightConfig(optics=optics).resolved_optics() is optics  # "hand-set" takes optics as given
+
+
+def test_the_held_out_comparison_finds_the_true_sensor_equal_to_its_own_presses(tmp_path):
+    """studies/gelsight_calibration.py's measures, with the sensor that made the presses: each
+    per-press measure is taken about the real press's centre for both images, so they agree."""
+    from studies import gelsight_calibration as study
+    from studies import gelsight_heldout as heldout
+
+    presses = load_presses(synthetic_presses(tmp_path))
+    true = dataclasses.replace(TRUE, noise_sigma_dn=0.0)
+    results, _, _ = study.compare(presses, {"calibrated": true, "hand-set": OpticsConfig()}, ball_radius_m=BALL_M,
+                                  mm_per_px=MM_PER_PX, held_out=range(len(PRESSES)))
+    real, same = results["real"], results["sensors"]["calibrated"]
+    assert max(same["rmse_dn"]) < 2.0
+    np.testing.assert_allclose(same["edge_rise_mm"], real["edge_rise_mm"], rtol=0.05)
+    np.testing.assert_allclose(same["clipped_share"], real["clipped_share"], atol=0.02)
+    assert [row["holds"] for row in heldout.verdicts(results)] == [True] * 4
+
+
+def test_the_converged_named_sensor_loads_and_records_its_own_version():
+    optics = sensor_file.sensor_optics("taxim-ball-4mm-converged")
+    assert optics.response_shoulder > 0 and optics.surface_tail_share > 0 and not optics.hand_set_pipeline
+    assert optics != sensor_file.sensor_optics("taxim-ball-4mm")
+    assert sensor_models.current(["taxim-ball-4mm-converged"])["gelsight_optics"] == \
+        "3-calibrated-taxim-ball-4mm-converged"
