@@ -36,9 +36,12 @@ SENSOR_MODELS = {
 # for OpticsConfig's own defaults). "hand-set": the optics set by hand in gelsight/optics.py.
 # "taxim-ball-4mm": fitted by `drake-grasp gelsight calibrate` to 40 real presses of a 4 mm ball
 # (docs/contact-model.md, "Calibrated sensor": the data, the command, the date).
+# "taxim-ball-4mm-converged": the same presses, fitted by the fit that stops on its tolerance and
+# meets every held-out rule (docs/contact-model.md, "A fit that converges").
 GELSIGHT_SENSORS = {
     "hand-set": ("1", None),
     "taxim-ball-4mm": ("2-calibrated-taxim-ball-4mm", "taxim_ball_4mm.yaml"),
+    "taxim-ball-4mm-converged": ("3-calibrated-taxim-ball-4mm-converged", "taxim_ball_4mm_converged.yaml"),
 }
 DEFAULT_GELSIGHT_SENSOR = "hand-set"
 assert GELSIGHT_SENSORS[DEFAULT_GELSIGHT_SENSOR][0] == SENSOR_MODELS["gelsight_optics"]

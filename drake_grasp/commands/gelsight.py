@@ -61,13 +61,8 @@ def run_calibrate(args) -> int:
                        progress=progress)
     for line in result.table_lines(presses.names) + [""] + result.convergence_lines():
         print(line)
-    header = [
-        "GelSight sensor fitted by `drake-grasp gelsight calibrate` (drake_grasp/gelsight/calibration.py)",
-        f"on {time.strftime('%Y-%m-%d')}: {len(presses.images)} presses in {Path(args.presses).name}, ball radius "
-        f"{args.ball_radius} m, {args.mm_per_px} mm/px,",
-        f"fitted on {len(result.fit_indices)}, held out {result.test_indices}; LED start: {result.arrangement}.",
-        *result.summary_lines(),
-    ]
+    header = result.file_header("`drake-grasp gelsight calibrate`", Path(args.presses).name, args.ball_radius,
+                                args.mm_per_px)
     path = write_sensor(args.out, result.optics, header)
     print("\n".join(result.summary_lines()))
     print(f"wrote {path}")

@@ -90,6 +90,16 @@ class Calibration:
         """The joint fit whose optics these are (the lowest cost of the starts)."""
         return self.fits[0]
 
+    def file_header(self, fitted_by: str, presses_name: str, ball_radius_m: float, mm_per_px: float) -> list:
+        """The sensor file's header: what fitted it, on what and when, and summary_lines."""
+        import time
+
+        return [f"GelSight sensor fitted by {fitted_by} (drake_grasp/gelsight/calibration.py)",
+                f"on {time.strftime('%Y-%m-%d')}: {len(self.rmse_dn)} presses in {presses_name}, ball radius "
+                f"{ball_radius_m} m, {mm_per_px} mm/px,",
+                f"fitted on {len(self.fit_indices)}, held out {self.test_indices}; LED start: {self.arrangement}.",
+                *self.summary_lines()]
+
     def summary_lines(self) -> list:
         """What a fitted sensor's file header and the command say of the fit: residuals, noise, convergence."""
         fit = self.rmse_dn[self.fit_indices]
