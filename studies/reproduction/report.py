@@ -469,8 +469,8 @@ def gelsight_calibration_section(out: Path) -> list:
     else:
         lines += ["Not run for this study (it needs real presses, which the project does not ship: "
                   "docs/contact-model.md, \"Calibrated sensor\"): `python studies/gelsight_calibration.py --presses "
-                  f"dataPack.npz --sensor drake_grasp/gelsight/sensors/taxim_ball_4mm.yaml --out {in_study(out)}/"
-                  f"{GELSIGHT_CALIBRATION_DIR}`, then `drake-grasp study ... --redo figures`, puts it here.", ""]
+                  f"dataPack.npz --out {in_study(out)}/{GELSIGHT_CALIBRATION_DIR}` (it fits the sensor and checks "
+                  f"every held-out rule), then `drake-grasp study ... --redo figures`, puts it here.", ""]
     return lines
 
 
