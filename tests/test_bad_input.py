@@ -220,7 +220,8 @@ def _stub_the_work(monkeypatch, seen):
                "median_attempts": 1.0, "max_attempts_used": 1, "status_counts": {"gave_up": 0}, "wall_seconds": 1.0,
                "workers": 1, "per_object": {}}
     monkeypatch.setattr(collection, "collect", reached("collect", {"shards": {}}))
-    monkeypatch.setattr(train, "train", reached("train", {}))
+    # What train() returns has the keys the command reads (the held-out calibration trials among them).
+    monkeypatch.setattr(train, "train", reached("train", {"calibration": {"trials": 0}}))
     monkeypatch.setattr(table1, "run_table1", reached("table1", {"seconds": 0.0}))
     monkeypatch.setattr(selection, "evaluate", reached("evaluate", summary))
     monkeypatch.setattr(table2, "run_table2", reached("table2", {"seconds": 0.0}))
