@@ -49,11 +49,11 @@ class SlipWatch:
     def _object_z(self, plant_context) -> float:
         return float(self._station.plant.EvalBodyPoseInWorld(plant_context, self._station.object_body).translation()[2])
 
-    def slip_speed(self, plant_context) -> float:
+    def slip_speed(self, plant_context, X_WO=None) -> float:
         """The larger of the two pads' slip speeds now (m/s): the object's velocity relative to the
-        pad at the pad's face centre, its component along the face."""
+        pad at the pad's face centre, its component along the face (X_WO: the object's pose, if read)."""
         plant, body = self._station.plant, self._station.object_body
-        X_WO = plant.EvalBodyPoseInWorld(plant_context, body)
+        X_WO = plant.EvalBodyPoseInWorld(plant_context, body) if X_WO is None else X_WO
         V_WO = plant.EvalBodySpatialVelocityInWorld(plant_context, body)
         fastest = 0.0
         for face in self._faces:
@@ -70,9 +70,10 @@ class SlipWatch:
         if not 0 <= k < SERIES_SAMPLES:
             return
         plant_context = self._station.plant_context(root_context)
-        speed = self.slip_speed(plant_context)
+        X_WO = self._station.plant.EvalBodyPoseInWorld(plant_context, self._station.object_body)  # once a step
+        speed = self.slip_speed(plant_context, X_WO)
         self._speed[k] = speed if np.isnan(self._speed[k]) else max(self._speed[k], speed)
-        self._lag[k] = (self._gripper_z(plant_context) - self._z0[0]) - (self._object_z(plant_context) - self._z0[1])
+        self._lag[k] = (self._gripper_z(plant_context) - self._z0[0]) - (float(X_WO.translation()[2]) - self._z0[1])
 
     def series(self) -> tuple:
         """(slip speed m/s, object lag m), each (SERIES_SAMPLES,) float32, NaN after the last sample."""
